@@ -1,8 +1,9 @@
 //! Scene files: the user's specimen and test, in mm, MPa and GPa with the unit in each key,
 //! parsed and validated once here and converted to SI. Every error names the key and the value.
 
+use crate::units::Stress;
 use serde::Deserialize;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 #[derive(Debug, Error)]
@@ -38,9 +39,16 @@ pub struct SceneFile {
     pub cell: CellSection,
     #[serde(default)]
     pub test: TestSection,
-    /// Sensor array file for the synthetic AE sensors, relative to the scene file (absent: no
-    /// sensor layer).
-    pub sensors: Option<String>,
+    #[serde(default)]
+    pub servo: ServoSection,
+    /// The lab's results for this rock (absent: no lab columns in the tables).
+    pub lab: Option<LabSection>,
+    /// The AE model (absent: no AE observer is built).
+    pub ae: Option<AeSection>,
+    /// The synthetic sensor layer (absent: none is built).
+    pub sensors: Option<SensorsSection>,
+    #[serde(default)]
+    pub output: OutputSection,
 }
 
 fn one() -> u64 {
@@ -116,11 +124,13 @@ impl Default for EngineSection {
 }
 
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct CellSection {
     pub platen_friction: f64,
     pub membrane_modulus_mpa: f64,
     pub membrane_thickness_mm: f64,
+    /// Modulus of the sphere–membrane penalty contact (k = π·R·E) [GPa].
+    pub membrane_contact_modulus_gpa: f64,
 }
 impl Default for CellSection {
     fn default() -> Self {
@@ -128,18 +138,20 @@ impl Default for CellSection {
             platen_friction: 0.0,
             membrane_modulus_mpa: 1.4,
             membrane_thickness_mm: 0.5,
+            membrane_contact_modulus_gpa: 1.0,
         }
     }
 }
 
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct TestSection {
     pub confining_mpa: Vec<f64>,
     pub platen_velocity_mm_s: f64,
     pub stop_fraction: f64,
     pub strain_limit: f64,
-    pub record_every: u64,
+    /// Window of q/q_peak (before the peak) over which E and ν are fitted.
+    pub modulus_window: [f64; 2],
 }
 impl Default for TestSection {
     fn default() -> Self {
@@ -148,7 +160,224 @@ impl Default for TestSection {
             platen_velocity_mm_s: 20.0,
             stop_fraction: 0.7,
             strain_limit: 0.02,
+            modulus_window: [0.4, 0.6],
+        }
+    }
+}
+
+/// The consolidation servo and the stop rule of the loading stage. Every key is optional; the
+/// defaults are [`ServoSettings::default`].
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ServoSection {
+    pub gain: f64,
+    pub max_velocity_mm_s: f64,
+    pub min_wall_contacts: usize,
+    pub smoothing: f64,
+    pub stress_tolerance: f64,
+    pub membrane_tolerance: f64,
+    pub volume_tolerance: f64,
+    pub volume_window_steps: u64,
+    pub hold_steps: u64,
+    pub max_consolidation_steps: u64,
+    pub peak_min_mpa: f64,
+    pub post_peak_records: usize,
+    pub loading_step_margin: f64,
+}
+impl Default for ServoSection {
+    fn default() -> Self {
+        let d = ServoSettings::default();
+        ServoSection {
+            gain: d.gain,
+            max_velocity_mm_s: d.max_velocity * 1e3,
+            min_wall_contacts: d.min_wall_contacts,
+            smoothing: d.smoothing,
+            stress_tolerance: d.stress_tolerance,
+            membrane_tolerance: d.membrane_tolerance,
+            volume_tolerance: d.volume_tolerance,
+            volume_window_steps: d.volume_window_steps,
+            hold_steps: d.hold_steps,
+            max_consolidation_steps: d.max_consolidation_steps,
+            peak_min_mpa: d.peak_min.mpa(),
+            post_peak_records: d.post_peak_records,
+            loading_step_margin: d.loading_step_margin,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LabSection {
+    /// Lab results in the form of the paper's Table 1 (relative to the scene file).
+    pub results_csv: String,
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AeSection {
+    pub crack_speed_fraction: f64,
+    pub mw_constant: f64,
+    pub same_event_rule: String,
+    pub shear_wave_young_gpa: f64,
+    pub shear_wave_poisson: f64,
+}
+impl Default for AeSection {
+    fn default() -> Self {
+        AeSection {
+            crack_speed_fraction: crate::ae::config::DEFAULT_CRACK_SPEED_FRACTION,
+            mw_constant: crate::ae::moment::MW_CONSTANT_PAPER,
+            same_event_rule: "neighbours".into(),
+            shear_wave_young_gpa: 21.34,
+            shear_wave_poisson: 0.208,
+        }
+    }
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SensorsSection {
+    /// Sensor array file, relative to the scene file.
+    pub array: String,
+    /// `"measured"` (from the run's own E, ν and bulk density) or a P-wave speed in m/s.
+    #[serde(default)]
+    pub vp_m_s: Option<f64>,
+    #[serde(default = "pick_sigma")]
+    pub pick_sigma_us: f64,
+    #[serde(default = "amp_k")]
+    pub amplitude_k: f64,
+    #[serde(default = "amp_alpha")]
+    pub attenuation_np_per_m: f64,
+}
+fn pick_sigma() -> f64 {
+    crate::sensors::travel::DEFAULT_PICK_SIGMA_S * 1e6
+}
+fn amp_k() -> f64 {
+    crate::sensors::travel::AmplitudeModel::DEFAULT_K
+}
+fn amp_alpha() -> f64 {
+    crate::sensors::travel::AmplitudeModel::DEFAULT_ALPHA_NP_PER_M
+}
+
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputSection {
+    pub record_every: u64,
+    pub plots: bool,
+    pub mcap: bool,
+    pub mcap_all_particles: bool,
+    pub mcap_color: String,
+}
+impl Default for OutputSection {
+    fn default() -> Self {
+        OutputSection {
             record_every: 50,
+            plots: true,
+            mcap: false,
+            mcap_all_particles: false,
+            mcap_color: "displacement".into(),
+        }
+    }
+}
+
+/// The consolidation servo and the stop rule, in SI (see the scene's `[servo]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct ServoSettings {
+    /// Fraction of a platen's stress error closed per step: v = gain·A/(n_c·k_n·dt)·(σ3 − σ).
+    pub gain: f64,
+    /// Largest platen speed of the servo [m/s].
+    pub max_velocity: f64,
+    /// The servo counts at least this many contacts on a platen (a soft start).
+    pub min_wall_contacts: usize,
+    /// Exponential smoothing factor per step of the measured stresses.
+    pub smoothing: f64,
+    /// Mean platen stress within this fraction of σ3.
+    pub stress_tolerance: f64,
+    /// The membrane's transmitted stress within this fraction of σ3.
+    pub membrane_tolerance: f64,
+    /// The enclosed volume changes by less than this fraction per volume window.
+    pub volume_tolerance: f64,
+    pub volume_window_steps: u64,
+    /// Steps all criteria must hold together for consolidation to end.
+    pub hold_steps: u64,
+    /// Consolidation that has not converged after this many steps fails.
+    pub max_consolidation_steps: u64,
+    /// The post-peak stop rule applies once q has passed this.
+    pub peak_min: Stress,
+    /// ... and this many records have passed since the peak.
+    pub post_peak_records: usize,
+    /// Loading steps allowed: this × the steps the strain limit needs, plus 1000.
+    pub loading_step_margin: f64,
+}
+impl Default for ServoSettings {
+    fn default() -> Self {
+        ServoSettings {
+            gain: 0.3,
+            max_velocity: 0.2,
+            min_wall_contacts: 10,
+            smoothing: 0.02,
+            stress_tolerance: 0.01,
+            membrane_tolerance: 0.02,
+            volume_tolerance: 1e-5,
+            volume_window_steps: 200,
+            hold_steps: 200,
+            max_consolidation_steps: 40_000,
+            peak_min: Stress::from_pa(0.5e6),
+            post_peak_records: 20,
+            loading_step_margin: 1.2,
+        }
+    }
+}
+
+/// The AE model's settings (the scene's `[ae]`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct AeSettings {
+    pub crack_speed_fraction: f64,
+    pub mw_constant: f64,
+    /// The elastic constants the AE model's shear-wave speed comes from [Pa], [-].
+    pub shear_wave_young: f64,
+    pub shear_wave_poisson: f64,
+}
+
+/// The synthetic sensor layer's settings (the scene's `[sensors]`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct SensorSettings {
+    pub array: std::path::PathBuf,
+    /// None: from the run's measured E, ν and bulk density.
+    pub vp: Option<f64>,
+    pub pick_sigma: f64,
+    pub amplitude_k: f64,
+    pub attenuation_np_per_m: f64,
+}
+
+/// What a run writes besides its CSV files and summary (the scene's `[output]`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct OutputSettings {
+    pub record_every: u64,
+    pub plots: bool,
+    /// None: no MCAP file (and no MCAP state is kept).
+    pub mcap: Option<McapSettings>,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct McapSettings {
+    pub all_particles: bool,
+    pub color: McapColor,
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum McapColor {
+    Displacement,
+    Bonded,
+}
+
+impl std::str::FromStr for McapColor {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "displacement" => Ok(McapColor::Displacement),
+            "bonded" => Ok(McapColor::Bonded),
+            _ => Err("must be \"displacement\" or \"bonded\"".into()),
         }
     }
 }
@@ -176,13 +405,118 @@ pub struct Scene {
     pub platen_friction: f64,
     pub membrane_modulus: f64,
     pub membrane_thickness: f64,
-    pub confining: Vec<f64>,
+    pub membrane_contact_modulus: f64,
+    pub confining: Vec<Stress>,
     pub platen_velocity: f64,
     pub stop_fraction: f64,
     pub strain_limit: f64,
-    pub record_every: u64,
-    /// Sensor array file (resolved against the scene file's folder), if any.
-    pub sensors: Option<std::path::PathBuf>,
+    /// q/q_peak window of the E and ν fit.
+    pub modulus_window: [f64; 2],
+    pub servo: ServoSettings,
+    /// The lab's results for this rock, if the scene names them.
+    pub lab: Option<LabResults>,
+    /// The AE model, if the scene has `[ae]`.
+    pub ae: Option<AeSettings>,
+    /// The sensor layer, if the scene has `[sensors]` (needs `[ae]`).
+    pub sensors: Option<SensorSettings>,
+    pub output: OutputSettings,
+}
+
+/// One lab core of a results file in the form of the paper's Table 1.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, Deserialize)]
+pub struct LabCore {
+    pub specimen: String,
+    pub sigma3_mpa: f64,
+    pub q_peak_mpa: f64,
+    pub e_gpa: f64,
+    pub nu: f64,
+}
+
+/// Lab results: one row per core (`specimen,sigma3_mpa,q_peak_mpa,e_gpa,nu`; lines starting
+/// with `#` are comments).
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct LabResults {
+    pub file: PathBuf,
+    pub cores: Vec<LabCore>,
+}
+
+/// The lab's means at one confining pressure.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LabMeans {
+    pub q_peak_mpa: f64,
+    pub e_gpa: f64,
+    pub nu: f64,
+    pub n: usize,
+}
+
+impl LabResults {
+    pub fn from_file(path: &Path) -> Result<LabResults, SceneError> {
+        let p = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+            path: p.clone(),
+            source,
+        })?;
+        let mut rd = csv::ReaderBuilder::new()
+            .comment(Some(b'#'))
+            .trim(csv::Trim::All)
+            .from_reader(text.as_bytes());
+        let mut cores = Vec::new();
+        for (k, row) in rd.deserialize::<LabCore>().enumerate() {
+            let core = row.map_err(|e| SceneError::Parse {
+                path: p.clone(),
+                message: format!("row {}: {e}", k + 1),
+            })?;
+            let bad = |key: &str, v: f64| SceneError::Invalid {
+                path: p.clone(),
+                key: format!("row {} ({}): {key}", k + 1, core.specimen),
+                value: v.to_string(),
+                why: "must be a finite number in range".into(),
+            };
+            if !(core.sigma3_mpa >= 0.0 && core.sigma3_mpa.is_finite()) {
+                return Err(bad("sigma3_mpa", core.sigma3_mpa));
+            }
+            if !(core.q_peak_mpa > 0.0 && core.q_peak_mpa.is_finite()) {
+                return Err(bad("q_peak_mpa", core.q_peak_mpa));
+            }
+            if !(core.e_gpa > 0.0 && core.e_gpa.is_finite()) {
+                return Err(bad("e_gpa", core.e_gpa));
+            }
+            if !(core.nu > -1.0 && core.nu < 0.5) {
+                return Err(bad("nu", core.nu));
+            }
+            cores.push(core);
+        }
+        if cores.is_empty() {
+            return Err(SceneError::Parse {
+                path: p,
+                message: "no lab results in the file".into(),
+            });
+        }
+        Ok(LabResults {
+            file: path.to_path_buf(),
+            cores,
+        })
+    }
+
+    /// Means of the cores tested at `sigma3` (within 1 kPa), if any.
+    pub fn means_at(&self, sigma3: Stress) -> Option<LabMeans> {
+        let rows: Vec<&LabCore> = self
+            .cores
+            .iter()
+            .filter(|c| (c.sigma3_mpa - sigma3.mpa()).abs() < 1e-3)
+            .collect();
+        if rows.is_empty() {
+            return None;
+        }
+        let n = rows.len() as f64;
+        let mean = |f: fn(&LabCore) -> f64| rows.iter().map(|c| f(c)).sum::<f64>() / n;
+        Some(LabMeans {
+            q_peak_mpa: mean(|c| c.q_peak_mpa),
+            e_gpa: mean(|c| c.e_gpa),
+            nu: mean(|c| c.nu),
+            n: rows.len(),
+        })
+    }
 }
 
 impl serde::Serialize for crate::engine::ContactModel {
@@ -211,31 +545,28 @@ impl serde::Serialize for crate::engine::BondModel {
 }
 
 impl Scene {
+    /// Read and validate a scene file; paths in it are relative to its folder.
     pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
         let p = path.display().to_string();
         let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
             path: p.clone(),
             source,
         })?;
-        let mut scene = Self::from_toml(&text, &p)?;
-        if let Some(s) = &scene.sensors {
-            if s.is_relative() {
-                let base = path.parent().unwrap_or(Path::new("."));
-                scene.sensors = Some(base.join(s));
-            }
-        }
-        Ok(scene)
+        Self::from_toml(&text, &p)
     }
 
+    /// Parse and validate scene text; `path` names it in errors, and the files it names are
+    /// looked for relative to `path`'s folder.
     pub fn from_toml(text: &str, path: &str) -> Result<Scene, SceneError> {
         let f: SceneFile = toml::from_str(text).map_err(|e| SceneError::Parse {
             path: path.to_string(),
             message: e.to_string(),
         })?;
-        Self::from_parsed(f, path)
+        let base = Path::new(path).parent().unwrap_or(Path::new("."));
+        Self::from_parsed(f, path, base)
     }
 
-    fn from_parsed(f: SceneFile, path: &str) -> Result<Scene, SceneError> {
+    fn from_parsed(f: SceneFile, path: &str, base: &Path) -> Result<Scene, SceneError> {
         let bad = |key: &str, value: f64, why: &str| SceneError::Invalid {
             path: path.to_string(),
             key: key.to_string(),
@@ -311,7 +642,15 @@ impl Scene {
         }
         let mut confining = Vec::new();
         for &p in &t.confining_mpa {
-            confining.push(nonneg("test.confining_mpa", p)? * 1e6);
+            confining.push(Stress::from_mpa(nonneg("test.confining_mpa", p)?));
+        }
+        let [w0, w1] = t.modulus_window;
+        if !(0.0 <= w0 && w0 < w1 && w1 < 1.0) {
+            return Err(bad(
+                "test.modulus_window",
+                w0,
+                "must be two fractions of the peak, 0 <= low < high < 1",
+            ));
         }
         if !(t.stop_fraction > 0.0 && t.stop_fraction < 1.0) {
             return Err(bad(
@@ -320,9 +659,100 @@ impl Scene {
                 "must be in (0, 1)",
             ));
         }
-        if t.record_every == 0 {
-            return Err(bad("test.record_every", 0.0, "must be at least 1"));
+        let servo = servo_settings(&f.servo, &bad)?;
+        let resolve = |rel: &str| {
+            let q = Path::new(rel);
+            if q.is_relative() {
+                base.join(q)
+            } else {
+                q.to_path_buf()
+            }
+        };
+        let lab = match &f.lab {
+            Some(l) => Some(LabResults::from_file(&resolve(&l.results_csv))?),
+            None => None,
+        };
+        let ae = match &f.ae {
+            Some(a) => {
+                if a.same_event_rule != "neighbours" {
+                    return Err(SceneError::Invalid {
+                        path: path.to_string(),
+                        key: "ae.same_event_rule".into(),
+                        value: format!("{:?}", a.same_event_rule),
+                        why: "the only rule implemented is \"neighbours\" (a crack joins an open event when one of its particles is a source particle of the event or touches one)".into(),
+                    });
+                }
+                if !(a.crack_speed_fraction > 0.0 && a.crack_speed_fraction.is_finite()) {
+                    return Err(bad(
+                        "ae.crack_speed_fraction",
+                        a.crack_speed_fraction,
+                        "must be a positive fraction of the shear-wave speed",
+                    ));
+                }
+                if !a.mw_constant.is_finite() {
+                    return Err(bad("ae.mw_constant", a.mw_constant, "must be finite"));
+                }
+                if !(a.shear_wave_poisson > -1.0 && a.shear_wave_poisson < 0.5) {
+                    return Err(bad(
+                        "ae.shear_wave_poisson",
+                        a.shear_wave_poisson,
+                        "must be in (-1, 0.5)",
+                    ));
+                }
+                Some(AeSettings {
+                    crack_speed_fraction: a.crack_speed_fraction,
+                    mw_constant: a.mw_constant,
+                    shear_wave_young: pos("ae.shear_wave_young_gpa", a.shear_wave_young_gpa)? * 1e9,
+                    shear_wave_poisson: a.shear_wave_poisson,
+                })
+            }
+            None => None,
+        };
+        let sensors = match &f.sensors {
+            Some(sn) => {
+                if ae.is_none() {
+                    return Err(SceneError::Invalid {
+                        path: path.to_string(),
+                        key: "sensors".into(),
+                        value: format!("{:?}", sn.array),
+                        why: "the sensor layer locates AE events: the scene needs an [ae] section too".into(),
+                    });
+                }
+                let vp = match sn.vp_m_s {
+                    Some(v) => Some(pos("sensors.vp_m_s", v)?),
+                    None => None,
+                };
+                Some(SensorSettings {
+                    array: resolve(&sn.array),
+                    vp,
+                    pick_sigma: nonneg("sensors.pick_sigma_us", sn.pick_sigma_us)? * 1e-6,
+                    amplitude_k: pos("sensors.amplitude_k", sn.amplitude_k)?,
+                    attenuation_np_per_m: nonneg(
+                        "sensors.attenuation_np_per_m",
+                        sn.attenuation_np_per_m,
+                    )?,
+                })
+            }
+            None => None,
+        };
+        let o = &f.output;
+        if o.record_every == 0 {
+            return Err(bad("output.record_every", 0.0, "must be at least 1"));
         }
+        let color: McapColor = o.mcap_color.parse().map_err(|why| SceneError::Invalid {
+            path: path.to_string(),
+            key: "output.mcap_color".into(),
+            value: format!("{:?}", o.mcap_color),
+            why,
+        })?;
+        let output = OutputSettings {
+            record_every: o.record_every,
+            plots: o.plots,
+            mcap: o.mcap.then_some(McapSettings {
+                all_particles: o.mcap_all_particles,
+                color,
+            }),
+        };
         Ok(Scene {
             name: f.name.clone(),
             seed: f.seed,
@@ -364,13 +794,39 @@ impl Scene {
             membrane_modulus: pos("cell.membrane_modulus_mpa", f.cell.membrane_modulus_mpa)? * 1e6,
             membrane_thickness: pos("cell.membrane_thickness_mm", f.cell.membrane_thickness_mm)?
                 * 1e-3,
+            membrane_contact_modulus: pos(
+                "cell.membrane_contact_modulus_gpa",
+                f.cell.membrane_contact_modulus_gpa,
+            )? * 1e9,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,
             strain_limit: pos("test.strain_limit", t.strain_limit)?,
-            record_every: t.record_every,
-            sensors: f.sensors.as_ref().map(std::path::PathBuf::from),
+            modulus_window: t.modulus_window,
+            servo,
+            lab,
+            ae,
+            sensors,
+            output,
         })
+    }
+
+    /// The engine settings of this scene (the one place an [`crate::engine::EngineConfig`] is
+    /// made from a scene).
+    pub fn engine_config(
+        &self,
+        threads: Option<usize>,
+        track_energy: bool,
+    ) -> crate::engine::EngineConfig {
+        let mut cfg = crate::engine::EngineConfig::new(self.contact);
+        cfg.damping = self.damping;
+        cfg.timestep = crate::engine::Timestep::Auto {
+            safety: self.timestep_safety,
+        };
+        cfg.skin = self.skin;
+        cfg.threads = threads;
+        cfg.track_energy = track_energy;
+        cfg
     }
 
     /// The same scene at another resolution scale (R_min = scene R_min / its scale × `scale`).
@@ -406,4 +862,53 @@ impl Scene {
             seed: self.seed,
         }
     }
+}
+
+fn servo_settings(
+    s: &ServoSection,
+    bad: &dyn Fn(&str, f64, &str) -> SceneError,
+) -> Result<ServoSettings, SceneError> {
+    let frac = |key: &str, v: f64| {
+        if v > 0.0 && v < 1.0 {
+            Ok(v)
+        } else {
+            Err(bad(key, v, "must be in (0, 1)"))
+        }
+    };
+    let posv = |key: &str, v: f64| {
+        if v > 0.0 && v.is_finite() {
+            Ok(v)
+        } else {
+            Err(bad(key, v, "must be a positive number"))
+        }
+    };
+    let count = |key: &str, v: u64| {
+        if v >= 1 {
+            Ok(v)
+        } else {
+            Err(bad(key, v as f64, "must be at least 1"))
+        }
+    };
+    if s.loading_step_margin < 1.0 || !s.loading_step_margin.is_finite() {
+        return Err(bad(
+            "servo.loading_step_margin",
+            s.loading_step_margin,
+            "must be at least 1",
+        ));
+    }
+    Ok(ServoSettings {
+        gain: frac("servo.gain", s.gain)?,
+        max_velocity: posv("servo.max_velocity_mm_s", s.max_velocity_mm_s)? * 1e-3,
+        min_wall_contacts: count("servo.min_wall_contacts", s.min_wall_contacts as u64)? as usize,
+        smoothing: frac("servo.smoothing", s.smoothing)?,
+        stress_tolerance: frac("servo.stress_tolerance", s.stress_tolerance)?,
+        membrane_tolerance: frac("servo.membrane_tolerance", s.membrane_tolerance)?,
+        volume_tolerance: frac("servo.volume_tolerance", s.volume_tolerance)?,
+        volume_window_steps: count("servo.volume_window_steps", s.volume_window_steps)?,
+        hold_steps: count("servo.hold_steps", s.hold_steps)?,
+        max_consolidation_steps: count("servo.max_consolidation_steps", s.max_consolidation_steps)?,
+        peak_min: Stress::from_mpa(posv("servo.peak_min_mpa", s.peak_min_mpa)?),
+        post_peak_records: count("servo.post_peak_records", s.post_peak_records as u64)? as usize,
+        loading_step_margin: s.loading_step_margin,
+    })
 }

@@ -40,9 +40,16 @@ fn small_scene(dir: &std::path::Path) -> PathBuf {
         .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
         .replace("record_every = 50", "record_every = 20")
         .replace(
-            "sensors = \"../sensors/paper-six.toml\"",
+            "results_csv = \"argillaceous-sandstone.lab.csv\"",
             &format!(
-                "sensors = \"{}/sensors/paper-six.toml\"",
+                "results_csv = \"{}/specimens/argillaceous-sandstone.lab.csv\"",
+                env!("CARGO_MANIFEST_DIR")
+            ),
+        )
+        .replace(
+            "array = \"../sensors/paper-six.toml\"",
+            &format!(
+                "array = \"{}/sensors/paper-six.toml\"",
                 env!("CARGO_MANIFEST_DIR")
             ),
         );

@@ -2,9 +2,10 @@
 //! raising the isotropic pressure from p_a to p_b shrinks it by the volumetric strain
 //! (p_b − p_a)/K, with K = E/(3(1 − 2ν)) from the E and ν the same specimen shows in axial
 //! loading at p_a. Also: the confining stress the membrane transmits matches the target.
-use demae::procedure::triaxial::{run_test, NoObserver, TestOutput};
+use demae::procedure::triaxial::TestOutput;
+use demae::run::{build_specimen, run_test, RunOptions};
 use demae::scene::Scene;
-use demae::specimen::{bonding::install_bonds, cache::cached_pack};
+use demae::units::Stress;
 
 fn small_elastic_scene() -> Scene {
     let text = std::fs::read_to_string("specimens/argillaceous-sandstone.toml")
@@ -19,26 +20,23 @@ fn small_elastic_scene() -> Scene {
         .replace("cohesion_mean_mpa = 9.2", "cohesion_mean_mpa = 1e6")
         .replace("record_every = 50", "record_every = 10")
         .replace("strain_limit = 0.02", "strain_limit = 0.002");
-    Scene::from_toml(&text, "small-elastic").unwrap()
+    let mut scene = Scene::from_toml(&text, "specimens/small-elastic.toml").unwrap();
+    // mechanics only: no AE model, no sensor layer
+    scene.ae = None;
+    scene.sensors = None;
+    scene
 }
 
 fn run(scene: &Scene, p: f64) -> TestOutput {
-    let dir = std::env::temp_dir().join("demae-test-packs");
-    let (particles, _, _) = cached_pack(&scene.pack_spec(), &dir, Some(2)).unwrap();
-    let bonds = install_bonds(&particles, &scene.bond, scene.gap_ratio, scene.seed);
-    let conf = demae::cli::triaxial::make_confinement(scene, p).unwrap();
-    run_test(
-        scene,
-        &particles,
-        &bonds,
-        p,
-        conf,
-        Some(2),
-        &|_, _, _, _, _, _| {},
-        &mut NoObserver,
-        false,
-    )
-    .unwrap()
+    let opts = RunOptions {
+        threads: Some(2),
+        cache: Some(std::env::temp_dir().join("demae-test-packs")),
+        ..Default::default()
+    };
+    let specimen = build_specimen(scene, &opts).unwrap();
+    run_test(scene, &specimen, Stress::from_pa(p), &opts, None)
+        .unwrap()
+        .output
 }
 
 #[test]

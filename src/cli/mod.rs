@@ -1,4 +1,5 @@
-//! The `demae` command line.
+//! The `demae` command line: flag parsing and printing only; the library does the work.
+pub mod bench;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -24,7 +25,7 @@ enum Command {
     Triaxial(triaxial::TriaxialArgs),
     /// Locate AE events from arrival-time picks (a lab AE system's export, or demae's hits.csv),
     /// or map the array's location error with known sources.
-    Locate(crate::sensors::cli::LocateArgs),
+    Locate(demae::sensors::cli::LocateArgs),
 }
 
 #[derive(clap::Args)]
@@ -38,6 +39,9 @@ struct BenchArgs {
     /// Untimed steps that load the specimen before timing.
     #[arg(long, default_value_t = 500)]
     warmup: u64,
+    /// Scene whose specimen and engine settings are measured.
+    #[arg(long, default_value = "specimens/argillaceous-sandstone.toml")]
+    scene: std::path::PathBuf,
     /// Smallest particle radius [mm] (1.0 = the paper's resolution, ~12,000 spheres).
     #[arg(long, default_value_t = 1.0)]
     radius_min_mm: f64,
@@ -47,8 +51,9 @@ struct BenchArgs {
     /// Skip the energy books (they are on in normal runs).
     #[arg(long)]
     no_energy: bool,
-    #[arg(long, default_value_t = 1)]
-    seed: u64,
+    /// Seed of the pack and the bond strengths (default: the scene's).
+    #[arg(long)]
+    seed: Option<u64>,
     /// Print one JSON object per run instead of a table.
     #[arg(long)]
     json: bool,
@@ -59,7 +64,7 @@ pub fn main() -> i32 {
     let res = match cli.command {
         Command::Bench(a) => bench(a),
         Command::Triaxial(a) => triaxial::run(&a),
-        Command::Locate(a) => crate::sensors::cli::run(&a),
+        Command::Locate(a) => demae::sensors::cli::run(&a),
     };
     match res {
         Ok(()) => 0,
@@ -93,8 +98,15 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             a.platen_velocity_m_s
         );
     }
-    let t0 = std::time::Instant::now();
-    let sp = crate::bench::build_specimen(a.radius_min_mm * 1e-3, a.seed)?;
+    let scene = demae::scene::Scene::from_file(&a.scene)?;
+    let base_rmin_mm = scene.rmin * 1e3 / scene.resolution_scale;
+    let mut scene = scene
+        .with_resolution(a.radius_min_mm / base_rmin_mm)
+        .map_err(|e| anyhow::anyhow!("--radius-min-mm: {e}"))?;
+    if let Some(seed) = a.seed {
+        scene.seed = seed;
+    }
+    let sp = demae::run::build_specimen(&scene, &demae::run::RunOptions::default())?;
     if !a.json {
         eprintln!(
             "specimen: {} spheres, {} bonds, porosity {:.3}, coordination {:.2}, packed in {:.1} s",
@@ -102,7 +114,7 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             sp.bonds.len(),
             sp.pack.porosity,
             sp.pack.mean_coordination,
-            t0.elapsed().as_secs_f64()
+            sp.wall_time_s
         );
         println!(
             "{:>7} {:>9} {:>8} {:>7} {:>10} {:>16} {:>7}",
@@ -114,7 +126,8 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
         std::thread::available_parallelism().map_or(0, |n| n.get())
     );
     for &t in &a.threads {
-        let r = crate::bench::run(
+        let r = bench::run(
+            &scene,
             &sp,
             t,
             a.warmup,

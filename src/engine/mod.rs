@@ -133,6 +133,20 @@ pub struct PhaseTimes {
     pub energy: f64,
 }
 
+impl PhaseTimes {
+    /// The time spent in each pass since `earlier` was read.
+    pub fn since(&self, earlier: &PhaseTimes) -> PhaseTimes {
+        PhaseTimes {
+            rebuild: self.rebuild - earlier.rebuild,
+            bonds: self.bonds - earlier.bonds,
+            contacts: self.contacts - earlier.contacts,
+            particles: self.particles - earlier.particles,
+            cracks_and_walls: self.cracks_and_walls - earlier.cracks_and_walls,
+            energy: self.energy - earlier.energy,
+        }
+    }
+}
+
 /// What the particle pass writes per particle.
 #[derive(Debug, Clone, Copy, Default)]
 struct PStep {

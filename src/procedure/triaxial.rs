@@ -112,6 +112,33 @@ pub struct TestOutput {
     pub summary: TestSummary,
 }
 
+impl TestOutput {
+    /// Index of the record of largest deviatoric stress (the last of equal ones; 0 if none).
+    pub fn peak_record(&self) -> usize {
+        self.records
+            .iter()
+            .enumerate()
+            .max_by(|x, y| {
+                x.1.deviatoric_stress_mpa
+                    .total_cmp(&y.1.deviatoric_stress_mpa)
+            })
+            .map_or(0, |(i, _)| i)
+    }
+}
+
+/// The two platens of the scene's cell: rigid planes at the specimen's ends, facing inwards,
+/// with the scene's platen friction (index 0 the bottom, 1 the top).
+pub fn platens(scene: &Scene) -> Vec<Wall> {
+    vec![
+        Wall::plane(Vec3::zeros(), Vec3::z(), scene.platen_friction),
+        Wall::plane(
+            Vec3::new(0.0, 0.0, scene.height),
+            -Vec3::z(),
+            scene.platen_friction,
+        ),
+    ]
+}
+
 /// Append the cracks of the last step to the catalogue and count them by kind.
 fn take_cracks(
     e: &Engine,
@@ -188,7 +215,7 @@ pub fn run_test(
     let mut records = Vec::new();
     let mut cracks: Vec<CrackRow> = Vec::new();
     let (mut nt, mut ns) = (0usize, 0usize);
-    let record_every = scene.record_every;
+    let record_every = scene.output.record_every;
 
     // Stage 1: consolidation
     let mut steps_consolidation = 0;

@@ -46,7 +46,7 @@ pub fn cached_pack(
     spec: &CylinderPackSpec,
     dir: &Path,
     threads: Option<usize>,
-) -> Result<(Particles, serde_json::Value, bool), anyhow::Error> {
+) -> Result<(Particles, PackReport, bool), anyhow::Error> {
     let path = cache_path(dir, spec);
     if let Ok(text) = std::fs::read_to_string(&path) {
         if let Ok(c) = serde_json::from_str::<CachedPack>(&text) {
@@ -55,7 +55,9 @@ pub fn cached_pack(
                 for s in &c.spheres {
                     p.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
                 }
-                return Ok((p, c.report.0, true));
+                if let Ok(report) = serde_json::from_value::<PackReport>(c.report.0) {
+                    return Ok((p, report, true));
+                }
             }
         }
     }
@@ -79,5 +81,5 @@ pub fn cached_pack(
     for s in &c.spheres {
         q.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
     }
-    Ok((q, report_v, false))
+    Ok((q, report, false))
 }

@@ -67,7 +67,7 @@ pub struct CylinderPackSpec {
 }
 
 /// What the packing produced, for the run's summary.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct PackReport {
     pub particles: usize,
     pub porosity: f64,

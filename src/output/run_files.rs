@@ -1,0 +1,310 @@
+//! The files of a run folder, from the run layer's results: `stress_strain.csv`, `cracks.csv`,
+//! `events.csv`, `hits.csv`, `located.csv`, `summary.json`, the plots, and for a multi-pressure
+//! run `table.md`/`table.csv`. Every file is written atomically (temporary name, then rename).
+
+use super::results::{cracks_csv, plot_stress_strain, stress_strain_csv, write_atomic};
+use super::OutputError;
+use crate::run::TestResults;
+use crate::scene::{LabResults, Scene};
+use crate::specimen::pack::PackReport;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
+    move |source| OutputError::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Write `bytes` to `dir/name` atomically.
+fn put(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, OutputError> {
+    let path = dir.join(name);
+    write_atomic(&path, bytes).map_err(io(&path))?;
+    Ok(path)
+}
+
+fn plot(path: PathBuf, r: anyhow::Result<()>) -> Result<(), OutputError> {
+    r.map_err(|e| OutputError::Plot {
+        path,
+        message: format!("{e:#}"),
+    })
+}
+
+/// Every file of one finished test, into `dir`.
+pub fn write_test(
+    dir: &Path,
+    scene: &Scene,
+    pack: &PackReport,
+    t: &TestResults,
+) -> Result<(), OutputError> {
+    let out = &t.output;
+    let title = format!("σ3 = {} MPa", t.confining.mpa());
+    let mut crack_event: Option<Vec<Option<u64>>> = None;
+    if let Some(ae) = &t.ae {
+        let cat = &ae.catalogue;
+        let path = dir.join("events.csv");
+        cat.save_events_csv(&path).map_err(|e| OutputError::Io {
+            path: path.clone(),
+            source: std::io::Error::other(e.to_string()),
+        })?;
+        crack_event = Some(cat.crack_event.iter().map(|&e| Some(e as u64)).collect());
+        if scene.output.plots && !cat.events.is_empty() {
+            write_ae_plots(dir, t, &title)?;
+        }
+    }
+    if let Some(sr) = &t.sensors {
+        let ae =
+            t.ae.as_ref()
+                .expect("the sensor layer runs on the AE catalogue");
+        sr.report.write(dir).map_err(io(dir))?;
+        if scene.output.plots {
+            plot_located(dir, &ae.catalogue, &sr.report, &stage_times(t))?;
+        }
+    }
+    put(
+        dir,
+        "stress_strain.csv",
+        stress_strain_csv(&out.records).as_bytes(),
+    )?;
+    put(
+        dir,
+        "cracks.csv",
+        cracks_csv(&out.cracks, crack_event.as_deref()).as_bytes(),
+    )?;
+    if scene.output.plots {
+        let path = dir.join("stress_strain.png");
+        plot(
+            path.clone(),
+            plot_stress_strain(&path, &out.records, &title),
+        )?;
+    }
+    let summary = summary_json(scene, pack, t)?;
+    let text = serde_json::to_string_pretty(&summary).map_err(|e| OutputError::Encode {
+        what: "summary.json",
+        message: e.to_string(),
+    })?;
+    put(dir, "summary.json", text.as_bytes())?;
+    Ok(())
+}
+
+/// `summary.json`: the scene, the seed, the pack, the test's figures, and one object per
+/// observer that ran (`ae`, `sensors`, `mcap`).
+pub fn summary_json(
+    scene: &Scene,
+    pack: &PackReport,
+    t: &TestResults,
+) -> Result<serde_json::Value, OutputError> {
+    let enc = |e: serde_json::Error| OutputError::Encode {
+        what: "summary.json",
+        message: e.to_string(),
+    };
+    let s = &t.output.summary;
+    let mut summary = json!({
+        "scene": scene,
+        "seed": scene.seed,
+        "pack": pack,
+        "test": s,
+    });
+    if let Some(ae) = &t.ae {
+        summary["ae"] = serde_json::to_value(&ae.summary).map_err(enc)?;
+        summary["ae"]["wall_time_fraction"] = json!(ae.wall_time_fraction);
+    }
+    if let Some(sr) = &t.sensors {
+        let r = &sr.report;
+        summary["sensors"] = json!({
+            "array": sr.array.display().to_string(),
+            "vp_m_s": sr.vp_m_s,
+            "vp_source": sr.vp_source,
+            "pick_sigma_s": sr.pick_sigma_s,
+            "events": r.n_events,
+            "located": r.n_located,
+            "share_located": r.share_located,
+            "error_median_mm": r.error_median_m.map(|v| v * 1e3),
+            "error_p90_mm": r.error_p90_m.map(|v| v * 1e3),
+        });
+    }
+    if let Some(m) = &t.mcap {
+        summary["mcap"] = json!({
+            "file": m.path.display().to_string(),
+            "bytes": m.bytes,
+            "write_time_fraction": m.wall_time_s / s.wall_time_s.max(1e-9),
+            "messages": m.summary.message_count,
+            "messages_per_topic": m.summary.messages,
+            "time_mapping": "log time = simulated time × 1000 (1 ms simulated = 1 s on the timeline)",
+        });
+    }
+    Ok(summary)
+}
+
+fn write_ae_plots(dir: &Path, t: &TestResults, title: &str) -> Result<(), OutputError> {
+    let ae = t.ae.as_ref().expect("called with AE results");
+    let ev = &ae.catalogue.events;
+    let err = |path: PathBuf| {
+        move |e: crate::ae::AeError| OutputError::Plot {
+            path,
+            message: e.to_string(),
+        }
+    };
+    let p = dir.join("ae_magnitudes.png");
+    crate::ae::plots::plot_magnitude_histogram(&p, ev, crate::ae::stats::FIG16_BIN_WIDTH, title)
+        .map_err(err(p.clone()))?;
+    let p = dir.join("ae_cracks_per_event.png");
+    crate::ae::plots::plot_cracks_per_event(&p, ev, title).map_err(err(p.clone()))?;
+    let ss: Vec<(f64, f64)> = t
+        .output
+        .records
+        .iter()
+        .map(|r| (r.axial_strain, r.deviatoric_stress_mpa * 1e6))
+        .collect();
+    let p = dir.join("ae_cumulative.png");
+    crate::ae::plots::plot_cumulative_ae(&p, ev, &ss, title).map_err(err(p.clone()))?;
+    Ok(())
+}
+
+/// Simulated times of the three located-event views: the first record at which q reaches 50 %
+/// and 100 % of the peak (before the peak), and the end of the test.
+fn stage_times(t: &TestResults) -> [f64; 3] {
+    let out = &t.output;
+    let peak_idx = out.peak_record();
+    let peak_time = out.records.get(peak_idx).map_or(0.0, |r| r.time_s);
+    let q_peak = out.summary.peak_deviatoric_mpa;
+    let at = |f: f64| {
+        out.records[..=peak_idx.min(out.records.len().saturating_sub(1))]
+            .iter()
+            .find(|r| r.deviatoric_stress_mpa >= f * q_peak)
+            .map_or(peak_time, |r| r.time_s)
+    };
+    [
+        at(0.5),
+        at(1.0),
+        out.records.last().map_or(peak_time, |r| r.time_s),
+    ]
+}
+
+/// Located (blue) and DEM-origin (red) events in three views, for the events up to 50 % of the
+/// peak, up to the peak and up to the end (the paper's Figs. 12–15 show the lab's in this form).
+fn plot_located(
+    dir: &Path,
+    cat: &crate::ae::AeCatalogue,
+    report: &crate::sensors::CatalogueReport,
+    stage_times: &[f64; 3],
+) -> Result<(), OutputError> {
+    for (name, &t) in ["half_peak", "peak", "post_peak"].iter().zip(stage_times) {
+        let path = dir.join(format!("located_{name}.png"));
+        plot(path.clone(), plot_located_one(&path, name, t, cat, report))?;
+    }
+    Ok(())
+}
+
+fn plot_located_one(
+    path: &Path,
+    name: &str,
+    t: f64,
+    cat: &crate::ae::AeCatalogue,
+    report: &crate::sensors::CatalogueReport,
+) -> anyhow::Result<()> {
+    use plotters::prelude::*;
+    super::fonts();
+    let start: std::collections::HashMap<String, f64> = cat
+        .events
+        .iter()
+        .map(|e| (e.id.to_string(), e.start_time))
+        .collect();
+    let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
+    root.fill(&WHITE)?;
+    let panels = root.split_evenly((1, 3));
+    let views: [(&str, usize, usize, (f64, f64)); 3] = [
+        ("x–z", 0, 2, (0.0, 100.0)),
+        ("y–z", 1, 2, (0.0, 100.0)),
+        ("x–y", 0, 1, (-25.0, 25.0)),
+    ];
+    for (panel, (label, a, b, yr)) in panels.iter().zip(views) {
+        let mut c = ChartBuilder::on(panel)
+            .caption(
+                format!("{label}, t ≤ {:.2} ms ({name})", t * 1e3),
+                ("sans-serif", 15),
+            )
+            .margin(8)
+            .x_label_area_size(30)
+            .y_label_area_size(35)
+            .build_cartesian_2d(-25.0..25.0, yr.0..yr.1)?;
+        c.configure_mesh().x_desc("mm").y_desc("mm").draw()?;
+        let shown = report
+            .located
+            .iter()
+            .filter(|l| start.get(&l.event_id).is_some_and(|&s| s <= t));
+        c.draw_series(
+            shown
+                .clone()
+                .filter_map(|l| l.origin)
+                .map(|o| Circle::new((o[a] * 1e3, o[b] * 1e3), 2, RED.filled())),
+        )?;
+        c.draw_series(
+            shown
+                .filter_map(|l| l.location.position)
+                .map(|p| Circle::new((p[a] * 1e3, p[b] * 1e3), 2, BLUE.filled())),
+        )?;
+    }
+    root.present()?;
+    Ok(())
+}
+
+/// `table.md` and `table.csv`: one row per pressure, beside the lab's means (if the scene names
+/// its lab results) and the paper's DEM-AE findings.
+pub fn write_table(
+    out: &Path,
+    tests: &[TestResults],
+    lab: Option<&LabResults>,
+) -> Result<String, OutputError> {
+    let mut csv = String::from("sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct\n");
+    let mut md = String::from("| σ3 (MPa) | q_peak (MPa) | E (GPa) | ν | cracks T/S | paper q_peak | paper E | paper ν | AE events | single-crack % | largest | Mw range | Mw mode | before ½ peak % | by peak % | after peak % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    for t in tests {
+        let r = &t.output.summary;
+        let paper = lab.and_then(|l| l.means_at(t.confining));
+        let (pq, pe, pn) = paper.map_or((String::new(), String::new(), String::new()), |p| {
+            (
+                format!("{:.2}", p.q_peak_mpa),
+                format!("{:.2}", p.e_gpa),
+                format!("{:.3}", p.nu),
+            )
+        });
+        let f = |v: Option<f64>, d: usize| v.map_or(String::new(), |x| format!("{x:.d$}"));
+        let (n, single, largest, mwmin, mwmax, mode, before, by, after) = match &t.ae {
+            Some(ae) => {
+                let a = &ae.summary;
+                let mode = a
+                    .magnitude_histogram
+                    .iter()
+                    .max_by_key(|b| b.count)
+                    .map(|b| format!("{:.2}..{:.2}", b.lower, b.upper))
+                    .unwrap_or_default();
+                let tm = a.timing.as_ref();
+                (
+                    a.n_events.to_string(),
+                    f(Some(a.single_crack_fraction * 100.0), 1),
+                    a.max_cracks_per_event.to_string(),
+                    f(a.mw_min, 2),
+                    f(a.mw_max, 2),
+                    mode,
+                    f(tm.map(|t| t.before_half_peak * 100.0), 1),
+                    f(tm.map(|t| t.by_peak * 100.0), 1),
+                    f(tm.map(|t| t.after_peak * 100.0), 1),
+                )
+            }
+            None => Default::default(),
+        };
+        csv.push_str(&format!(
+            "{},{:.3},{:.3},{:.4},{},{},{pq},{pe},{pn},{n},{single},{largest},{mwmin},{mwmax},{mode},{before},{by},{after}\n",
+            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks
+        ));
+        md.push_str(&format!(
+            "| {} | {:.2} | {:.2} | {:.3} | {}/{} | {pq} | {pe} | {pn} | {n} | {single} | {largest} | {mwmin}..{mwmax} | {mode} | {before} | {by} | {after} |\n",
+            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks
+        ));
+    }
+    md.push_str("\nPaper (2D PFC DEM-AE): tensile cracks 2–2.5× shear; >85–90 % single-crack events; largest event 8 (0.5 MPa) to 15 (6 MPa) cracks; Mw mostly −6.0..−4.5, mode −5.25..−5.0; ~0 % before ½ peak, 20–35 % by the peak, 70–80 % after.\n");
+    put(out, "table.csv", csv.as_bytes())?;
+    put(out, "table.md", md.as_bytes())?;
+    Ok(md)
+}

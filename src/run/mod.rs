@@ -1,0 +1,368 @@
+//! The run layer: one triaxial run assembled from a validated [`Scene`].
+//!
+//! [`run_triaxial`] builds the specimen (pack and bonds, the pack cached by its parameters), then
+//! for each confining pressure of the scene runs the procedure with exactly the observers the
+//! scene names (the AE model for `[ae]`, the MCAP writer for `[output] mcap`), applies the sensor
+//! layer to the AE catalogue when the scene has `[sensors]`, and hands each finished test to the
+//! output layer (when [`RunOptions::out`] is set) before the next pressure starts, so a long
+//! multi-pressure run never loses a finished test. The CLI, the calibration, sweeps and the
+//! examples all call it.
+//!
+//! ```no_run
+//! use demae::{run::{run_triaxial, RunOptions}, scene::Scene, units::Stress};
+//! let mut scene = Scene::from_file("specimens/argillaceous-sandstone.toml".as_ref())?
+//!     .with_resolution(2.0)?;
+//! scene.confining = vec![Stress::from_mpa(2.0)];
+//! let results = run_triaxial(&scene, &RunOptions::default())?;
+//! println!("q_peak = {:.2} MPa", results.tests[0].output.summary.peak_deviatoric_mpa);
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+
+pub mod observers;
+pub mod sensors;
+
+use crate::ae::{stats, AeCatalogue, AeConfig, AeError, AeMonitor, ShearWaveSpeed};
+use crate::engine::{Bond, EngineError, Particles};
+use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph};
+use crate::procedure::triaxial::{Confinement, TestOutput};
+use crate::scene::Scene;
+use crate::specimen::{bonding::install_bonds, cache::cached_pack, pack::PackReport};
+use crate::units::Stress;
+use observers::{AeObserver, RunObservers};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+/// How to run (what the scene does not say: machine and folders).
+#[derive(Clone, Default)]
+pub struct RunOptions {
+    /// Worker threads (None: all cores). Results are the same for any count.
+    pub threads: Option<usize>,
+    /// Folder of cached packs (None: pack every time, cache nothing).
+    pub cache: Option<PathBuf>,
+    /// Run folder: each test's files are written there as soon as it ends (one sub-folder per
+    /// pressure when there are several). None: nothing is written, results are only returned
+    /// (a scene asking for an MCAP file then needs a folder and is refused).
+    pub out: Option<PathBuf>,
+    /// Called with progress and milestones (the CLI's progress bar and messages).
+    pub on_event: Option<Arc<dyn Fn(&RunEvent) + Send + Sync>>,
+}
+
+/// What a run reports as it goes.
+pub enum RunEvent<'a> {
+    /// The specimen is ready.
+    Specimen(&'a Specimen),
+    /// A stage of a test advanced.
+    Progress {
+        confining: Stress,
+        stage: &'a str,
+        axial_strain: f64,
+        deviatoric: Stress,
+        tensile: usize,
+        shear: usize,
+        fraction: f64,
+    },
+    /// A test finished (and its files, if any, are written in `dir`).
+    TestDone {
+        results: &'a TestResults,
+        dir: Option<&'a Path>,
+    },
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("specimen: {0}")]
+    Specimen(String),
+    #[error("membrane: {0}")]
+    Membrane(String),
+    #[error(transparent)]
+    Engine(#[from] EngineError),
+    #[error("AE model: {0}")]
+    Ae(#[from] AeError),
+    #[error("sensor layer: {0}")]
+    Sensors(String),
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    #[error(
+        "the scene asks for an MCAP file ([output] mcap = true) but the run has no output folder"
+    )]
+    McapWithoutFolder,
+    #[error("cannot create run folder {path}: {source}")]
+    Folder {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// The bonded specimen every test of a run starts from.
+pub struct Specimen {
+    pub particles: Particles,
+    pub bonds: Vec<Bond>,
+    pub pack: PackReport,
+    /// The pack came from the cache.
+    pub cached: bool,
+    /// Wall time to pack (or read) and bond [s].
+    pub wall_time_s: f64,
+}
+
+/// One test of a run.
+pub struct TestResults {
+    pub confining: Stress,
+    /// The procedure's records, crack catalogue and figures.
+    pub output: TestOutput,
+    pub ae: Option<AeResults>,
+    pub sensors: Option<sensors::SensorResults>,
+    pub mcap: Option<McapFile>,
+}
+
+pub struct AeResults {
+    pub catalogue: AeCatalogue,
+    pub summary: stats::AeSummary,
+    /// Wall time of the AE model / wall time of the test.
+    pub wall_time_fraction: f64,
+}
+
+pub struct RunResults {
+    pub specimen: Specimen,
+    pub tests: Vec<TestResults>,
+    /// The four-pressure table (Markdown) of a multi-pressure run with an output folder.
+    pub table_md: Option<String>,
+}
+
+/// Build the specimen, run every pressure of the scene, write each test (if `opts.out`).
+pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunError> {
+    if scene.output.mcap.is_some() && opts.out.is_none() {
+        return Err(RunError::McapWithoutFolder);
+    }
+    let specimen = build_specimen(scene, opts)?;
+    emit(opts, &RunEvent::Specimen(&specimen));
+    let several = scene.confining.len() > 1;
+    let mut tests = Vec::new();
+    for &s3 in &scene.confining {
+        let dir = opts.out.as_ref().map(|o| {
+            if several {
+                o.join(format!("cp{}", s3.mpa()))
+            } else {
+                o.clone()
+            }
+        });
+        if let Some(d) = &dir {
+            std::fs::create_dir_all(d).map_err(|source| RunError::Folder {
+                path: d.clone(),
+                source,
+            })?;
+        }
+        let t = run_test(scene, &specimen, s3, opts, dir.as_deref())?;
+        if let Some(d) = &dir {
+            crate::output::run_files::write_test(d, scene, &specimen.pack, &t)?;
+        }
+        emit(
+            opts,
+            &RunEvent::TestDone {
+                results: &t,
+                dir: dir.as_deref(),
+            },
+        );
+        tests.push(t);
+    }
+    let table_md = match (&opts.out, several) {
+        (Some(o), true) => Some(crate::output::run_files::write_table(
+            o,
+            &tests,
+            scene.lab.as_ref(),
+        )?),
+        _ => None,
+    };
+    Ok(RunResults {
+        specimen,
+        tests,
+        table_md,
+    })
+}
+
+fn emit(opts: &RunOptions, ev: &RunEvent) {
+    if let Some(f) = &opts.on_event {
+        f(ev);
+    }
+}
+
+/// The scene's pack (from the cache when it has it) and its parallel bonds.
+pub fn build_specimen(scene: &Scene, opts: &RunOptions) -> Result<Specimen, RunError> {
+    let t0 = std::time::Instant::now();
+    let spec = scene.pack_spec();
+    let (particles, pack, cached) = match &opts.cache {
+        Some(dir) => cached_pack(&spec, dir, opts.threads),
+        None => crate::specimen::pack::cylinder_pack(&spec, opts.threads)
+            .map(|(p, r)| (p, r, false))
+            .map_err(anyhow::Error::from),
+    }
+    .map_err(|e| RunError::Specimen(format!("{e:#}")))?;
+    let bonds = install_bonds(
+        &particles,
+        &scene.bond,
+        scene.gap_ratio,
+        scene.seed ^ 0x5eed_b0d5,
+    );
+    Ok(Specimen {
+        particles,
+        bonds,
+        pack,
+        cached,
+        wall_time_s: t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// The confinement a test needs: a flexible membrane for σ3 > 0, nothing for unconfined
+/// compression (a run builds only what its scene needs).
+pub fn make_confinement(
+    scene: &Scene,
+    s3: Stress,
+) -> Result<Option<Box<dyn Confinement>>, RunError> {
+    if s3.is_zero() {
+        return Ok(None);
+    }
+    let mean_d = scene.rmin * (1.0 + scene.ratio);
+    let spec = crate::procedure::membrane::MembraneSpec {
+        radius: scene.radius,
+        modulus: scene.membrane_modulus,
+        thickness: scene.membrane_thickness,
+        pressure: s3.pa(),
+        contact_modulus: scene.membrane_contact_modulus,
+        edge_length: mean_d,
+        skin: 0.3 * scene.rmin,
+        ..Default::default()
+    };
+    let m = crate::procedure::membrane::Membrane::new(&spec, 0.0, scene.height)
+        .map_err(|e| RunError::Membrane(e.to_string()))?;
+    Ok(Some(Box::new(m)))
+}
+
+/// One test at confining pressure `s3` on `specimen`, with the scene's observers; the MCAP file
+/// (if the scene asks for one) goes into `dir`.
+pub fn run_test(
+    scene: &Scene,
+    specimen: &Specimen,
+    s3: Stress,
+    opts: &RunOptions,
+    dir: Option<&Path>,
+) -> Result<TestResults, RunError> {
+    let confinement = make_confinement(scene, s3)?;
+    let porosity = specimen.pack.porosity;
+    let ae = match &scene.ae {
+        Some(a) => {
+            let mut cfg = AeConfig::new(ShearWaveSpeed::Elastic {
+                young_pa: a.shear_wave_young,
+                poisson: a.shear_wave_poisson,
+                density_kg_m3: scene.density * (1.0 - porosity),
+            });
+            cfg.crack_speed_fraction = a.crack_speed_fraction;
+            cfg.mw_constant = a.mw_constant;
+            Some(AeObserver::new(AeMonitor::new(cfg)?))
+        }
+        None => None,
+    };
+    let mcap = match (&scene.output.mcap, dir) {
+        (Some(settings), Some(d)) => {
+            let glyphs = match &scene.sensors {
+                Some(s) => sensor_glyphs(scene, &s.array)?,
+                None => Vec::new(),
+            };
+            Some(
+                McapObserver::create(
+                    &d.join("run.mcap"),
+                    settings,
+                    &specimen.particles.pos,
+                    scene.radius,
+                    s3,
+                    &glyphs,
+                )
+                .map_err(OutputError::from)?,
+            )
+        }
+        (Some(_), None) => return Err(RunError::McapWithoutFolder),
+        (None, _) => None,
+    };
+    let track_energy = mcap.is_some();
+    let mut obs = RunObservers { ae, mcap };
+    let on_event = opts.on_event.clone();
+    let progress = move |stage: &str, strain: f64, q: f64, nt: usize, ns: usize, frac: f64| {
+        if let Some(f) = &on_event {
+            f(&RunEvent::Progress {
+                confining: s3,
+                stage,
+                axial_strain: strain,
+                deviatoric: Stress::from_pa(q),
+                tensile: nt,
+                shear: ns,
+                fraction: frac,
+            });
+        }
+    };
+    let out = crate::procedure::triaxial::run_test(
+        scene,
+        &specimen.particles,
+        &specimen.bonds,
+        s3.pa(),
+        confinement,
+        opts.threads,
+        &progress,
+        &mut obs,
+        track_energy,
+    )?;
+    let RunObservers { ae, mut mcap } = obs;
+    let s = &out.summary;
+    let ae = ae.map(|a| {
+        let wall = a.wall_time_s;
+        let catalogue = a.monitor.finish();
+        let peak_idx = out.peak_record();
+        let peak_time = out.records.get(peak_idx).map_or(0.0, |r| r.time_s);
+        let hist: Vec<(f64, f64)> = out
+            .records
+            .iter()
+            .map(|r| (r.time_s, r.deviatoric_stress_mpa * 1e6))
+            .collect();
+        let timing = stats::timing_fractions(&catalogue.events, &hist, peak_time).ok();
+        let summary = stats::summarise(&catalogue, timing);
+        AeResults {
+            catalogue,
+            summary,
+            wall_time_fraction: wall / s.wall_time_s.max(1e-9),
+        }
+    });
+    let sensors = match (&scene.sensors, &ae) {
+        (Some(settings), Some(a)) => {
+            Some(sensors::apply(scene, settings, &a.catalogue, s, porosity)?)
+        }
+        _ => None,
+    };
+    let end_time = out.records.last().map_or(0.0, |r| r.time_s);
+    if let (Some(m), Some(sr), Some(a)) = (mcap.as_mut(), &sensors, &ae) {
+        m.log_located(end_time, &sensors::located_glyphs(&sr.report, &a.catalogue))
+            .map_err(OutputError::from)?;
+    }
+    let mcap = match mcap {
+        Some(m) => Some(m.finish(end_time, &s.stop_reason)?),
+        None => None,
+    };
+    Ok(TestResults {
+        confining: s3,
+        output: out,
+        ae,
+        sensors,
+        mcap,
+    })
+}
+
+/// The sensors of the array as MCAP glyphs.
+fn sensor_glyphs(scene: &Scene, array: &Path) -> Result<Vec<SensorGlyph>, RunError> {
+    let array = sensors::load_array(scene, array)?;
+    Ok(array
+        .sensors
+        .iter()
+        .map(|s| SensorGlyph {
+            label: s.id.clone(),
+            position: [s.position.x, s.position.y, s.position.z],
+            normal: [s.normal.x, s.normal.y, s.normal.z],
+            diameter: 8e-3,
+        })
+        .collect())
+}
