@@ -255,7 +255,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
             "specimen: {} spheres, {} bonds, porosity {:.3} ({} in {:.1} s)",
             particles.len(),
             bonds.len(),
-            pack_report["porosity"].as_f64().unwrap_or(f64::NAN),
+            pack_report.porosity,
             if cached { "cached pack" } else { "packed" },
             t0.elapsed().as_secs_f64()
         );
@@ -308,7 +308,7 @@ fn one_test(
     particles: &crate::engine::Particles,
     bonds: &[crate::engine::Bond],
     s3: f64,
-    pack_report: &serde_json::Value,
+    pack_report: &crate::specimen::pack::PackReport,
     dir: &std::path::Path,
 ) -> anyhow::Result<(TestSummary, Option<crate::ae::stats::AeSummary>)> {
     let confinement = make_confinement(scene, s3)?;
@@ -334,7 +334,7 @@ fn one_test(
             q * 1e-6
         ));
     };
-    let porosity = pack_report["porosity"].as_f64().unwrap_or(0.4);
+    let porosity = pack_report.porosity;
     // The AE model needs the specimen's shear-wave speed before the test: from the paper's lab
     // modulus (21.34 GPa) and Poisson's ratio (0.208), with the pack's bulk density.
     let ae_cfg = AeConfig::new(ShearWaveSpeed::Elastic {

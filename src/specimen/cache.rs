@@ -13,13 +13,10 @@ const PACK_VERSION: u32 = 2;
 struct CachedPack {
     version: u32,
     key: String,
-    report: PackReportOwned,
+    report: PackReport,
     /// x, y, z, r [m] per sphere.
     spheres: Vec<[f64; 4]>,
 }
-
-#[derive(Serialize, Deserialize)]
-struct PackReportOwned(serde_json::Value);
 
 /// FNV-1a 64-bit hash of the spec's JSON: stable across runs and platforms.
 pub fn pack_key(spec: &CylinderPackSpec) -> String {
@@ -46,7 +43,7 @@ pub fn cached_pack(
     spec: &CylinderPackSpec,
     dir: &Path,
     threads: Option<usize>,
-) -> Result<(Particles, serde_json::Value, bool), anyhow::Error> {
+) -> Result<(Particles, PackReport, bool), anyhow::Error> {
     let path = cache_path(dir, spec);
     if let Ok(text) = std::fs::read_to_string(&path) {
         if let Ok(c) = serde_json::from_str::<CachedPack>(&text) {
@@ -55,17 +52,16 @@ pub fn cached_pack(
                 for s in &c.spheres {
                     p.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
                 }
-                return Ok((p, c.report.0, true));
+                return Ok((p, c.report, true));
             }
         }
     }
     let (p, report): (Particles, PackReport) = cylinder_pack(spec, threads)
         .map_err(|e: EngineError| anyhow::anyhow!("packing failed: {e}"))?;
-    let report_v = serde_json::to_value(&report)?;
     let c = CachedPack {
         version: PACK_VERSION,
         key: pack_key(spec),
-        report: PackReportOwned(report_v.clone()),
+        report,
         spheres: (0..p.len())
             .map(|i| [p.pos[i].x, p.pos[i].y, p.pos[i].z, p.radius[i]])
             .collect(),
@@ -79,5 +75,5 @@ pub fn cached_pack(
     for s in &c.spheres {
         q.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
     }
-    Ok((q, report_v, false))
+    Ok((q, c.report, false))
 }

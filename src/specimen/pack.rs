@@ -44,7 +44,7 @@ pub fn jittered_lattice(
 }
 
 use crate::engine::{ContactModel, Engine, EngineConfig, EngineError, Timestep, Wall};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Settings of the cylinder packing (SI units).
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -66,8 +66,8 @@ pub struct CylinderPackSpec {
     pub seed: u64,
 }
 
-/// What the packing produced, for the run's summary.
-#[derive(Debug, Clone, Serialize)]
+/// What the packing produced, for the run's summary (its `pack` object) and the pack cache.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PackReport {
     pub particles: usize,
     pub porosity: f64,
@@ -157,16 +157,15 @@ pub fn cylinder_pack(
     let max_steps = 12_000u64;
     let mut settled = 0;
     let mut smooth = 0.0;
-    let debug = std::env::var_os("DEMAE_DEBUG_PACK").is_some();
     while steps < max_steps {
         e.step()?;
         steps += 1;
         let s = wall_stress(&e);
         smooth += (s - smooth) / 50.0;
-        if debug && steps.is_multiple_of(250) {
+        if steps.is_multiple_of(250) && log::log_enabled!(log::Level::Debug) {
             let w = e.walls();
             let a_end = std::f64::consts::PI * spec.radius * spec.radius;
-            eprintln!(
+            log::debug!(
                 "pack step {steps} stress {s:.3e} smooth {smooth:.3e} bottom {:.3e} top {:.3e} side {:.3e}",
                 -w[1].force.z / a_end,
                 w[2].force.z / a_end,
@@ -216,10 +215,10 @@ fn pack_report(
         coord[i as usize] += 1;
         coord[j as usize] += 1;
     }
-    if std::env::var_os("DEMAE_DEBUG_PACK").is_some() {
+    if log::log_enabled!(log::Level::Debug) {
         let mut engine_count = 0usize;
         e.for_each_contact_pair(|_, _| engine_count += 1);
-        eprintln!(
+        log::debug!(
             "geometric contacts {} vs engine contacts {engine_count}",
             coord.iter().map(|&c| c as usize).sum::<usize>() / 2
         );
