@@ -1,7 +1,8 @@
 //! Steady-state steps of the AE monitor allocate nothing: neither idle steps nor steps that
 //! evaluate open events. Counted with a global allocator that counts this thread's allocations.
 
-use demae::ae::mock::MockProbe;
+mod common;
+use common::ae_mock::MockProbe;
 use demae::ae::{AeConfig, AeMonitor, ForceProbe, InteractionKey, ShearWaveSpeed};
 use demae::engine::{Crack, CrackKind, Vec3};
 use std::alloc::{GlobalAlloc, Layout, System};

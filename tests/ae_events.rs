@@ -1,7 +1,8 @@
 //! The same-event rule (paper Figs. 4 and 5), its three criteria separately, the two-event case,
 //! the idle cost, finish(), and events.csv.
 
-use demae::ae::mock::MockProbe;
+mod common;
+use common::ae_mock::MockProbe;
 use demae::ae::{AeCatalogue, AeConfig, AeMonitor, ForceProbe, InteractionKey, ShearWaveSpeed};
 use demae::engine::{Crack, CrackKind, Vec3};
 
@@ -311,11 +312,9 @@ fn events_csv_has_one_row_per_event_in_mm() {
     ];
     let scene = Scene::new(&centres, &[(0, 1), (2, 3)]);
     let cat = scene.run(&[(10, 0), (12, 1)], 60);
-    let mut buf = Vec::new();
-    cat.write_events_csv(&mut buf).unwrap();
-    let text = String::from_utf8(buf).unwrap();
+    let text = demae::output::ae_files::events_csv(&cat);
     let lines: Vec<&str> = text.lines().collect();
-    assert_eq!(lines[0], demae::ae::catalogue::EVENTS_CSV_HEADER);
+    assert_eq!(lines[0], demae::output::ae_files::EVENTS_CSV_HEADER);
     assert_eq!(lines.len(), 1 + cat.events.len());
     let cols: Vec<&str> = lines[2].split(',').collect();
     assert_eq!(cols.len(), lines[0].split(',').count());
@@ -324,10 +323,8 @@ fn events_csv_has_one_row_per_event_in_mm() {
     let y_mm: f64 = cols[6].parse().unwrap();
     assert!((y_mm - 1.8).abs() < 1e-6);
     assert_eq!(cols[8], "1"); // n_cracks
-    let mut buf = Vec::new();
-    cat.write_crack_events_csv(&mut buf).unwrap();
     assert_eq!(
-        String::from_utf8(buf).unwrap(),
+        demae::output::ae_files::crack_events_csv(&cat),
         "crack_id,event_id\n0,0\n1,1\n"
     );
 }

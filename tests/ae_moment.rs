@@ -1,6 +1,7 @@
 //! Moment tensors of single-crack events built on a mock engine with prescribed force changes.
 
-use demae::ae::mock::MockProbe;
+mod common;
+use common::ae_mock::MockProbe;
 use demae::ae::{AeCatalogue, AeConfig, AeMonitor, InteractionKey, ShearWaveSpeed};
 use demae::engine::{Crack, CrackKind, Vec3};
 

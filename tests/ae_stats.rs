@@ -77,7 +77,7 @@ fn b_value_rejects_bad_input_with_named_field() {
     assert!(e.contains("dm") && e.contains("0"), "{e}");
 }
 
-fn event(id: u32, start: f64, strain: f64, mw: f64, n_cracks: usize) -> AeEvent {
+fn event(id: u64, start: f64, strain: f64, mw: f64, n_cracks: usize) -> AeEvent {
     AeEvent {
         id,
         start_time: start,
@@ -125,7 +125,7 @@ fn timing_fractions_against_the_stress_history() {
     let events: Vec<AeEvent> = starts
         .iter()
         .enumerate()
-        .map(|(i, &t)| event(i as u32, t, t * 1e-4, -5.0, 1))
+        .map(|(i, &t)| event(i as u64, t, t * 1e-4, -5.0, 1))
         .collect();
     let f = timing_fractions(&events, &history, 10.0).unwrap();
     assert_eq!(f.peak_stress, 10e6);
@@ -146,7 +146,7 @@ fn cracks_per_event_cumulative_curve_and_summary() {
         .enumerate()
         .map(|(i, &n)| {
             event(
-                i as u32,
+                i as u64,
                 i as f64,
                 i as f64 * 1e-3,
                 -5.6 + 0.1 * i as f64,
@@ -197,7 +197,7 @@ fn plots_are_written_as_png() {
         .enumerate()
         .map(|(i, &m)| {
             event(
-                i as u32,
+                i as u64,
                 i as f64,
                 1e-3 + i as f64 * 2e-5,
                 m,
@@ -213,10 +213,16 @@ fn plots_are_written_as_png() {
         dir.join("cracks.png"),
         dir.join("cum.png"),
     ];
-    demae::ae::plots::plot_magnitude_histogram(&files[0], &events, FIG16_BIN_WIDTH, "magnitudes")
+    demae::output::ae_plots::plot_magnitude_histogram(
+        &files[0],
+        &events,
+        FIG16_BIN_WIDTH,
+        "magnitudes",
+    )
+    .unwrap();
+    demae::output::ae_plots::plot_cracks_per_event(&files[1], &events, "cracks per event").unwrap();
+    demae::output::ae_plots::plot_cumulative_ae(&files[2], &events, &curve, "cumulative AE")
         .unwrap();
-    demae::ae::plots::plot_cracks_per_event(&files[1], &events, "cracks per event").unwrap();
-    demae::ae::plots::plot_cumulative_ae(&files[2], &events, &curve, "cumulative AE").unwrap();
     for f in &files {
         let bytes = std::fs::read(f).unwrap();
         assert_eq!(&bytes[..8], b"\x89PNG\r\n\x1a\n", "{}", f.display());

@@ -2,10 +2,12 @@
 //! the message counts as planned, every message JSON with the fields its schema requires.
 //! Leaves a copy at `$CARGO_TARGET_TMPDIR/mcap_demo.mcap` for `.ci/check_mcap.py`.
 
+mod common;
+use common::mcap_demo::{write_demo, DemoCounts};
 use demae::output::mcap::{
-    write_demo, DemoCounts, McapError, McapLogger, McapOptions, TestState, TOPIC_CRACKS,
-    TOPIC_CRACKS_SNAPSHOT, TOPIC_EVENTS, TOPIC_LOCATED, TOPIC_LOG, TOPIC_MEMBRANE, TOPIC_PARTICLES,
-    TOPIC_PLATENS, TOPIC_SENSORS, TOPIC_STATE, TOPIC_TF,
+    McapError, McapLogger, McapOptions, TestState, TOPIC_CRACKS, TOPIC_CRACKS_SNAPSHOT,
+    TOPIC_EVENTS, TOPIC_LOCATED, TOPIC_LOG, TOPIC_MEMBRANE, TOPIC_PARTICLES, TOPIC_PLATENS,
+    TOPIC_SENSORS, TOPIC_STATE, TOPIC_TF,
 };
 use serde_json::Value;
 use std::collections::BTreeMap;

@@ -1,17 +1,14 @@
-//! The catalogue of AE events a run produces, and its CSV files.
+//! The catalogue of AE events a run produces (its files: `crate::output::ae_files`).
 
-use super::config::AeError;
 use super::decompose::Decomposition;
 use super::moment::TensorComponents;
 use serde::{Deserialize, Serialize};
-use std::io::Write;
-use std::path::Path;
 
 /// One AE event: one or more microcracks that the same-event rule grouped together.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AeEvent {
     /// Event id, in order of the event's first crack (0-based).
-    pub id: u32,
+    pub id: u64,
     /// Time of the first crack \[s\].
     pub start_time: f64,
     /// End of the event's duration \[s\] (max over its cracks of crack time + crack duration).
@@ -56,7 +53,7 @@ pub struct AeCatalogue {
     /// Events sorted by id (= by start time).
     pub events: Vec<AeEvent>,
     /// Event id of each crack, indexed by crack id.
-    pub crack_event: Vec<u32>,
+    pub crack_event: Vec<u64>,
     /// Shear-wave speed used \[m/s\] and where it came from.
     pub shear_wave_speed: f64,
     pub shear_wave_source: String,
@@ -69,72 +66,7 @@ pub struct AeCatalogue {
     pub ambiguous_cracks: u32,
 }
 
-/// Header of `events.csv`. Positions in mm, times in s, moments in N·m.
-pub const EVENTS_CSV_HEADER: &str =
-    "id,start_time_s,end_time_s,peak_time_s,axial_strain_start,x_mm,y_mm,z_mm,\
-n_cracks,n_tensile,n_shear,m0_nm,mw,m_xx_nm,m_yy_nm,m_zz_nm,m_xy_nm,m_xz_nm,m_yz_nm,\
-eig1_nm,eig2_nm,eig3_nm,iso_pct,dc_pct,clvd_pct,truncated";
-
 impl AeCatalogue {
-    /// Writes `events.csv` (header [`EVENTS_CSV_HEADER`], one row per event).
-    pub fn write_events_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
-        writeln!(w, "{EVENTS_CSV_HEADER}")?;
-        for e in &self.events {
-            let t = &e.tensor;
-            let d = &e.decomposition;
-            writeln!(
-                w,
-                "{},{:e},{:e},{:e},{:e},{:.6},{:.6},{:.6},{},{},{},{:e},{:.4},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:.3},{:.3},{}",
-                e.id,
-                e.start_time,
-                e.end_time,
-                e.peak_time,
-                e.axial_strain_start,
-                e.centre[0] * 1e3,
-                e.centre[1] * 1e3,
-                e.centre[2] * 1e3,
-                e.n_cracks(),
-                e.n_tensile,
-                e.n_shear,
-                e.m0,
-                e.mw,
-                t.m_xx,
-                t.m_yy,
-                t.m_zz,
-                t.m_xy,
-                t.m_xz,
-                t.m_yz,
-                e.eigenvalues[0],
-                e.eigenvalues[1],
-                e.eigenvalues[2],
-                d.iso_pct,
-                d.dc_pct,
-                d.clvd_pct,
-                e.truncated
-            )?;
-        }
-        Ok(())
-    }
-
-    /// Writes `crack_id,event_id` for every crack.
-    pub fn write_crack_events_csv<W: Write>(&self, mut w: W) -> std::io::Result<()> {
-        writeln!(w, "crack_id,event_id")?;
-        for (c, e) in self.crack_event.iter().enumerate() {
-            writeln!(w, "{c},{e}")?;
-        }
-        Ok(())
-    }
-
-    /// [`Self::write_events_csv`] into a file.
-    pub fn save_events_csv(&self, path: &Path) -> Result<(), AeError> {
-        save(path, |w| self.write_events_csv(w))
-    }
-
-    /// [`Self::write_crack_events_csv`] into a file.
-    pub fn save_crack_events_csv(&self, path: &Path) -> Result<(), AeError> {
-        save(path, |w| self.write_crack_events_csv(w))
-    }
-
     /// Magnitudes of the events with a finite Mw (M0 > 0).
     pub fn magnitudes(&self) -> Vec<f64> {
         self.events
@@ -143,17 +75,4 @@ impl AeCatalogue {
             .filter(|m| m.is_finite())
             .collect()
     }
-}
-
-fn save(
-    path: &Path,
-    f: impl FnOnce(&mut std::io::BufWriter<std::fs::File>) -> std::io::Result<()>,
-) -> Result<(), AeError> {
-    let io = |source| AeError::Io {
-        path: path.display().to_string(),
-        source,
-    };
-    let mut w = std::io::BufWriter::new(std::fs::File::create(path).map_err(io)?);
-    f(&mut w).map_err(io)?;
-    w.flush().map_err(io)
 }

@@ -56,7 +56,7 @@ pub(crate) struct Source {
 /// An event whose duration has not ended yet.
 #[derive(Debug)]
 pub(crate) struct OpenEvent {
-    pub id: u32,
+    pub id: u64,
     pub start_time: f64,
     pub end_time: f64,
     pub axial_strain_start: f64,

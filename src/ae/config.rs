@@ -13,14 +13,6 @@ pub enum AeError {
     },
     #[error("invalid input `{field}`: {reason}")]
     InvalidInput { field: &'static str, reason: String },
-    #[error("cannot write {path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
-    #[error("cannot draw plot {path}: {message}")]
-    Plot { path: String, message: String },
 }
 
 fn check(field: &'static str, value: f64, ok: bool, reason: &'static str) -> Result<(), AeError> {

@@ -12,7 +12,9 @@
 //! * cracks close in **space and time** (and mechanically linked) form one event ([`cluster`]);
 //! * each event's tensor is the one at the step of largest `M0` within the event's duration and
 //!   is split into ISO, DC and CLVD parts ([`mod@decompose`]);
-//! * [`stats`] and [`plots`] give the paper's Figs. 9, 16 and 17 and a b-value.
+//! * [`stats`] gives the data of the paper's Figs. 9, 16 and 17 and a b-value (the plots and the
+//!   CSV files are drawn and written by `crate::output::ae_plots` and `crate::output::ae_files`:
+//!   this module writes no files).
 //!
 //! The module is an observer: it reads the engine through the [`ForceProbe`] trait and never
 //! changes it. Use:
@@ -27,7 +29,8 @@
 //!     monitor.on_step(probe, new_cracks, *axial_strain);
 //! }
 //! let catalogue = monitor.finish();
-//! catalogue.save_events_csv(std::path::Path::new("events.csv"))?;
+//! let csv = demae::output::ae_files::events_csv(&catalogue);
+//! # let _ = csv;
 //! # Ok(()) }
 //! ```
 
@@ -63,10 +66,8 @@ pub mod cluster;
 pub mod config;
 pub mod decompose;
 pub mod engine_probe;
-pub mod mock;
 pub mod moment;
 pub mod monitor;
-pub mod plots;
 pub mod probe;
 pub mod stats;
 

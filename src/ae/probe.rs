@@ -3,7 +3,7 @@
 //! The AE monitor is an observer (the paper's "independent subprogram"): it reads particle
 //! radii, positions and the forces of each particle's interactions through [`ForceProbe`] and
 //! never changes the engine. The engine implements this trait; tests implement it with
-//! [`super::mock::MockProbe`].
+//! a mock probe (`tests/common/ae_mock.rs`).
 
 use crate::engine::Vec3;
 

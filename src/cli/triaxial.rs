@@ -130,7 +130,7 @@ impl RunObserver {
                 let glyphs: Vec<EventGlyph> = closed[self.events_logged..]
                     .iter()
                     .map(|ev| EventGlyph {
-                        id: ev.id as u64,
+                        id: ev.id,
                         position: ev.centre,
                         magnitude: ev.mw,
                     })
@@ -426,8 +426,8 @@ fn one_test(
     }
     if let Some(m) = obs.ae.take() {
         let cat = m.finish();
-        cat.save_events_csv(&dir.join("events.csv"))?;
-        crack_event = Some(cat.crack_event.iter().map(|&e| Some(e as u64)).collect());
+        crate::output::ae_files::save_events_csv(&dir.join("events.csv"), &cat)?;
+        crack_event = Some(cat.crack_event.iter().map(|&e| Some(e)).collect());
         let peak_idx = out
             .records
             .iter()
@@ -488,13 +488,13 @@ fn one_test(
         }
         let title = format!("σ3 = {} MPa", s3 * 1e-6);
         if !cat.events.is_empty() {
-            crate::ae::plots::plot_magnitude_histogram(
+            crate::output::ae_plots::plot_magnitude_histogram(
                 &dir.join("ae_magnitudes.png"),
                 &cat.events,
                 stats::FIG16_BIN_WIDTH,
                 &title,
             )?;
-            crate::ae::plots::plot_cracks_per_event(
+            crate::output::ae_plots::plot_cracks_per_event(
                 &dir.join("ae_cracks_per_event.png"),
                 &cat.events,
                 &title,
@@ -504,7 +504,7 @@ fn one_test(
                 .iter()
                 .map(|r| (r.axial_strain, r.deviatoric_stress_mpa * 1e6))
                 .collect();
-            crate::ae::plots::plot_cumulative_ae(
+            crate::output::ae_plots::plot_cumulative_ae(
                 &dir.join("ae_cumulative.png"),
                 &cat.events,
                 &ss,
@@ -598,7 +598,7 @@ fn sensor_layer(
         .filter(|ev| ev.m0 > 0.0)
         .map(|ev| {
             SourceEvent::new(
-                ev.id as u64,
+                ev.id,
                 ev.start_time,
                 crate::engine::Vec3::from(ev.centre),
                 ev.m0,

@@ -1,16 +1,25 @@
-//! Output of a run. So far: the MCAP logger for Foxglove ([`mcap`], with the Foxglove JSON
-//! message types in [`foxglove`]); see `src/output/FOXGLOVE.md` for how to view a file.
+//! Output of a run: every file the program writes.
 //!
-//! This layer takes plain data (slices of positions, radii, glyph structs) and knows nothing of
-//! the engine.
+//! * [`results`]: `stress_strain.csv`, `cracks.csv` and the stress–strain plot;
+//! * [`ae_files`] and [`ae_plots`]: the AE catalogue's CSV files and plots;
+//! * [`mod@mcap`]: the MCAP logger for Foxglove, with the Foxglove JSON message types in
+//!   [`foxglove`]; see `src/output/FOXGLOVE.md` for how to view a file;
+//! * [`files`]: the error type and the atomic write (temporary file in the same folder, renamed).
+//!
+//! This layer takes plain data (catalogues, slices of positions, radii, glyph structs) and knows
+//! nothing of the engine; `ae` and `sensors` write no files.
 
+pub mod ae_files;
+pub mod ae_plots;
+pub mod files;
 pub mod foxglove;
 pub mod mcap;
 
+pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;
 pub use self::mcap::{
-    write_demo, CrackGlyph, EventGlyph, LocatedGlyph, McapError, McapLogger, McapOptions,
-    McapSummary, ParticleView, SensorGlyph, TestState,
+    CrackGlyph, EventGlyph, LocatedGlyph, McapError, McapLogger, McapOptions, McapSummary,
+    ParticleView, SensorGlyph, TestState,
 };
 pub mod results;
 

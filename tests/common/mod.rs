@@ -1,5 +1,9 @@
-//! Shared set-ups for the engine tests: Table 2 material values (SI).
+//! Shared set-ups for the tests: Table 2 material values (SI), the AE mock probe ([`ae_mock`]) and
+//! the synthetic MCAP run ([`mcap_demo`]).
 #![allow(dead_code)]
+
+pub mod ae_mock;
+pub mod mcap_demo;
 use demae::engine::*;
 
 pub const E_PARTICLE: f64 = 14.4e9;

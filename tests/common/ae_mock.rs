@@ -1,12 +1,12 @@
-//! An in-memory [`ForceProbe`] for tests and examples: particles, and two snapshots of their
+//! An in-memory [`ForceProbe`] for the tests: particles, and two snapshots of their
 //! interactions ("now" and "the step before").
 //!
 //! Typical use: set up particles and interactions, call [`MockProbe::step`] (the current snapshot
 //! becomes the previous one and time advances), change forces / remove broken bonds, then call
 //! the monitor's `on_step`.
 
-use super::probe::{ForceProbe, Interaction, InteractionKey};
-use crate::engine::Vec3;
+use demae::ae::{ForceProbe, Interaction, InteractionKey};
+use demae::engine::Vec3;
 use std::cell::Cell;
 
 /// A scripted engine stand-in.
