@@ -1,7 +1,8 @@
 //! Sensor files, picks files, output CSV and the `locate` command, through the public API.
 
-use demae::sensors::cli::{run, LocateArgs};
-use demae::sensors::picks::{hits_csv, parse_picks};
+use demae::cli::locate::{run, LocateArgs};
+use demae::output::sensor_files::hits_csv;
+use demae::sensors::picks::{parse_picks, parse_points_mm};
 use demae::sensors::{
     synthesize_hits, AmplitudeModel, SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
 };
@@ -124,7 +125,7 @@ fn picks_parser_accepts_good_and_names_bad_rows() {
     assert_eq!(h.len(), 4);
     assert_eq!(h[1].amplitude_db, None);
     assert_eq!(h[2].amplitude_db, Some(48.5));
-    assert_eq!(h[3].event_id, "2");
+    assert_eq!(h[3].event_id, 2);
 
     let bad = |text: &str| parse_picks(text, &array).unwrap_err().to_string();
     // Line numbers count from 1 and include the comment line.
@@ -161,6 +162,32 @@ fn picks_parser_accepts_good_and_names_bad_rows() {
     assert!(e.contains("arrival_s") && e.contains("arrival_us"), "{e}");
     let e = bad("# nothing\n");
     assert!(e.contains("header"), "{e}");
+}
+
+/// An event id is a non-negative integer (`u64`): anything else is refused with the row, the
+/// field and the value, in picks and in origins files.
+#[test]
+fn event_ids_must_be_non_negative_integers() {
+    let array = SensorArray::paper_six();
+    for bad_id in ["-1", "1.5", "A7", "1e3", "+2", "18446744073709551616"] {
+        let text = GOOD.replace("2,S4,2.0e-5,61", &format!("{bad_id},S4,2.0e-5,61"));
+        let e = parse_picks(&text, &array).unwrap_err().to_string();
+        assert!(
+            e.contains("row 6") && e.contains("`event_id`") && e.contains(&format!("`{bad_id}`")),
+            "{bad_id}: {e}"
+        );
+    }
+    let h = parse_picks(&GOOD.replace("2,S4", "18446744073709551615,S4"), &array).unwrap();
+    assert_eq!(h[3].event_id, u64::MAX);
+    let e = parse_points_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\nE8,-12,10,12\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("row 3") && e.contains("`event_id`") && e.contains("`E8`"),
+        "{e}"
+    );
+    let p = parse_points_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\n").unwrap();
+    assert_eq!(p[0].0, Some(7));
 }
 
 /// hits.csv reads back as the recorded picks it contains (unrecorded rows are skipped), with

@@ -76,10 +76,10 @@ fn resolution_map_of_the_paper_array() {
     std::fs::create_dir_all(&dir).unwrap();
     std::fs::write(
         dir.join("resolution.csv"),
-        demae::sensors::known::resolution_csv(&noisy),
+        demae::output::sensor_files::resolution_csv(&noisy),
     )
     .unwrap();
-    demae::sensors::known::plot_resolution_png(
+    demae::output::sensor_files::plot_resolution_png(
         &dir.join("resolution.png"),
         &noisy,
         &array,
@@ -174,7 +174,7 @@ fn catalogue_pipeline_reports_share_and_errors() {
     assert!(biased.error_median_m.unwrap() > 1e-5);
 
     let dir = std::env::temp_dir().join(format!("demae-sensors-pipe-{}", std::process::id()));
-    rep.write(&dir).unwrap();
+    demae::output::sensor_files::save_catalogue_report(&dir, &rep).unwrap();
     let hits = std::fs::read_to_string(dir.join("hits.csv")).unwrap();
     assert!(hits.starts_with("event_id,sensor_id,arrival_s,amplitude_db,recorded\n"));
     assert_eq!(hits.lines().count(), 1 + 6 * 300);

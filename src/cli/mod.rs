@@ -1,4 +1,5 @@
 //! The `demae` command line.
+pub mod locate;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -24,7 +25,7 @@ enum Command {
     Triaxial(triaxial::TriaxialArgs),
     /// Locate AE events from arrival-time picks (a lab AE system's export, or demae's hits.csv),
     /// or map the array's location error with known sources.
-    Locate(crate::sensors::cli::LocateArgs),
+    Locate(crate::cli::locate::LocateArgs),
 }
 
 #[derive(clap::Args)]
@@ -59,7 +60,7 @@ pub fn main() -> i32 {
     let res = match cli.command {
         Command::Bench(a) => bench(a),
         Command::Triaxial(a) => triaxial::run(&a),
-        Command::Locate(a) => crate::sensors::cli::run(&a),
+        Command::Locate(a) => crate::cli::locate::run(&a),
     };
     match res {
         Ok(()) => 0,

@@ -465,18 +465,15 @@ fn one_test(
             summary["sensors"] = sv;
             if let Some(m) = mcap.as_mut() {
                 let t = out.records.last().map_or(0.0, |r| r.time_s);
-                let mw: std::collections::HashMap<String, f64> = cat
-                    .events
-                    .iter()
-                    .map(|e| (e.id.to_string(), e.mw))
-                    .collect();
+                let mw: std::collections::HashMap<u64, f64> =
+                    cat.events.iter().map(|e| (e.id, e.mw)).collect();
                 let glyphs: Vec<crate::output::LocatedGlyph> = located
                     .iter()
                     .filter_map(|l| {
                         let p = l.location.position?;
                         let o = l.origin?;
                         Some(crate::output::LocatedGlyph {
-                            id: l.event_id.parse().unwrap_or(0),
+                            id: l.event_id,
                             located: [p.x, p.y, p.z],
                             origin: [o.x, o.y, o.z],
                             magnitude: mw.get(&l.event_id).copied().unwrap_or(f64::NAN),
@@ -617,7 +614,7 @@ fn sensor_layer(
         &LocateConfig::new(vp, spec),
         LocationVelocity::Configured,
     )?;
-    report.write(dir)?;
+    crate::output::sensor_files::save_catalogue_report(dir, &report)?;
     plot_located(dir, cat, &report, stage_times)?;
     let located = report.located.clone();
     Ok((
@@ -646,11 +643,8 @@ fn plot_located(
 ) -> anyhow::Result<()> {
     use plotters::prelude::*;
     crate::output::fonts();
-    let start: std::collections::HashMap<String, f64> = cat
-        .events
-        .iter()
-        .map(|e| (e.id.to_string(), e.start_time))
-        .collect();
+    let start: std::collections::HashMap<u64, f64> =
+        cat.events.iter().map(|e| (e.id, e.start_time)).collect();
     for (name, &t) in ["half_peak", "peak", "post_peak"].iter().zip(stage_times) {
         let path = dir.join(format!("located_{name}.png"));
         let root = BitMapBackend::new(&path, (1200, 480)).into_drawing_area();

@@ -2,6 +2,7 @@
 //!
 //! * [`results`]: `stress_strain.csv`, `cracks.csv` and the stress–strain plot;
 //! * [`ae_files`] and [`ae_plots`]: the AE catalogue's CSV files and plots;
+//! * [`sensor_files`]: `hits.csv`, `located.csv`, the resolution map (CSV and PNG);
 //! * [`mod@mcap`]: the MCAP logger for Foxglove, with the Foxglove JSON message types in
 //!   [`foxglove`]; see `src/output/FOXGLOVE.md` for how to view a file;
 //! * [`files`]: the error type and the atomic write (temporary file in the same folder, renamed).
@@ -14,6 +15,7 @@ pub mod ae_plots;
 pub mod files;
 pub mod foxglove;
 pub mod mcap;
+pub mod sensor_files;
 
 pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;

@@ -11,16 +11,17 @@
 //!   pick noise from a seed.
 //! * [`locate`]: Geiger's method with Levenberg–Marquardt damping from a grid-search start; status,
 //!   RMS residual, covariance and the 95 % error ellipsoid.
-//! * [`picks`]: picks CSV in (`event_id,sensor_id,arrival_s,amplitude_db`), `hits.csv` and
-//!   `located.csv` out.
-//! * [`known`]: known-source check (the array's resolution map), CSV and PNG.
+//! * [`picks`]: picks CSV in (`event_id,sensor_id,arrival_s,amplitude_db`; `event_id` a
+//!   non-negative integer, the `u64` event id used everywhere).
+//! * [`known`]: known-source check (the array's resolution map).
 //! * [`pipeline`]: [`process_catalogue`], catalogue → hits → located events with errors.
-//! * [`cli`]: `demae locate` ([`cli::LocateArgs`], [`cli::run`]).
+//!
+//! The layer writes no files: `hits.csv`, `located.csv` and the resolution map's CSV and PNG are
+//! written by `crate::output::sensor_files`; the `demae locate` command is `crate::cli::locate`.
 //!
 //! SI units inside (m, s, Pa, N·m); mm in files, with the unit in the key or column name.
 
 pub mod array;
-pub mod cli;
 pub mod known;
 pub mod locate;
 pub mod picks;

@@ -1,4 +1,5 @@
-//! CSV files: lab picks in, synthetic hits and located events out.
+//! CSV input: lab picks (and known points). The files written (`hits.csv`, `located.csv`) are
+//! built by `crate::output::sensor_files`.
 //!
 //! Picks file (the form a lab AE system exports, one row per hit):
 //!
@@ -8,7 +9,8 @@
 //! 1,S2,0.00012401,
 //! ```
 //!
-//! Columns are found by header name, in any order; `amplitude_db` is optional (column or value);
+//! `event_id` is a non-negative integer (the event identity used everywhere, `u64`); a row with
+//! any other value is refused. Columns are found by header name, in any order; `amplitude_db` is optional (column or value);
 //! other columns are ignored, except `recorded` (as written to `hits.csv`): rows with
 //! `recorded = false` are skipped, so a `hits.csv` reads back as the picks it contains. Blank lines
 //! and lines starting with `#` are skipped. Row numbers in messages are line numbers in the file
@@ -19,7 +21,6 @@ use super::locate::{LocateStatus, Location};
 use super::travel::Hit;
 use nalgebra::Vector3;
 use std::collections::HashMap;
-use std::fmt::Write as _;
 use thiserror::Error;
 
 /// A bad picks / points file; names the row (line number), the field and the value.
@@ -55,7 +56,7 @@ pub enum CsvError {
         what: &'static str,
         row: usize,
         first: usize,
-        event: String,
+        event: u64,
         sensor: String,
     },
 }
@@ -139,6 +140,27 @@ fn parse_f64(
     }
 }
 
+/// An `event_id` field: a non-negative integer, else an error naming the row, field and value.
+fn parse_event_id(what: &'static str, row: usize, value: &str) -> Result<u64, CsvError> {
+    let why = if value.is_empty() {
+        "empty"
+    } else if value.bytes().all(|b| b.is_ascii_digit()) {
+        match value.parse::<u64>() {
+            Ok(id) => return Ok(id),
+            Err(_) => "too large for a 64-bit event id",
+        }
+    } else {
+        "not a non-negative integer"
+    };
+    Err(CsvError::BadField {
+        what,
+        row,
+        field: "event_id",
+        value: value.to_string(),
+        why: why.into(),
+    })
+}
+
 /// Parse a picks file. Every sensor id must be in `array`; each (event, sensor) pair at most once.
 /// The hits come back in file order with `recorded = true`.
 pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError> {
@@ -149,7 +171,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
     let ct = t.col(W, "arrival_s")?;
     let ca = t.opt_col("amplitude_db");
     let cr = t.opt_col("recorded");
-    let mut seen: HashMap<(String, String), usize> = HashMap::new();
+    let mut seen: HashMap<(u64, String), usize> = HashMap::new();
     let mut hits = Vec::with_capacity(t.rows.len());
     for (row, f) in &t.rows {
         let row = *row;
@@ -168,16 +190,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
                 }
             }
         }
-        let event = f[ce];
-        if event.is_empty() {
-            return Err(CsvError::BadField {
-                what: W,
-                row,
-                field: "event_id",
-                value: String::new(),
-                why: "empty".into(),
-            });
-        }
+        let event = parse_event_id(W, row, f[ce])?;
         let sensor = f[cs];
         if array.index_of(sensor).is_none() {
             let ids: Vec<&str> = array.sensors.iter().map(|s| s.id.as_str()).collect();
@@ -198,7 +211,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
             Some(c) if !f[c].is_empty() => Some(parse_f64(W, row, "amplitude_db", f[c])?),
             _ => None,
         };
-        let key = (event.to_string(), sensor.to_string());
+        let key = (event, sensor.to_string());
         if let Some(&first) = seen.get(&key) {
             return Err(CsvError::DuplicatePick {
                 what: W,
@@ -210,7 +223,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
         }
         seen.insert(key, row);
         hits.push(Hit {
-            event_id: event.to_string(),
+            event_id: event,
             sensor_id: sensor.to_string(),
             arrival_s: arrival,
             amplitude_db: amplitude,
@@ -221,7 +234,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
 }
 
 /// A point read from a CSV: its `event_id` (if the file has that column) and position \[m\].
-pub type NamedPoint = (Option<String>, Vector3<f64>);
+pub type NamedPoint = (Option<u64>, Vector3<f64>);
 
 /// Parse a CSV of points in mm (`x_mm,y_mm,z_mm`, optional `event_id`) into (id, position \[m\]).
 /// Used for known-source positions and for known (DEM) origins of lab-format picks.
@@ -237,18 +250,22 @@ pub fn parse_points_mm(text: &str) -> Result<Vec<NamedPoint>, CsvError> {
         let x = parse_f64(W, *row, "x_mm", f[cx])?;
         let y = parse_f64(W, *row, "y_mm", f[cy])?;
         let z = parse_f64(W, *row, "z_mm", f[cz])?;
-        out.push((ci.map(|c| f[c].to_string()), Vector3::new(x, y, z) * 1e-3));
+        let id = match ci {
+            Some(c) => Some(parse_event_id(W, *row, f[c])?),
+            None => None,
+        };
+        out.push((id, Vector3::new(x, y, z) * 1e-3));
     }
     Ok(out)
 }
 
 /// Group hits by event id, in order of first appearance.
-pub fn group_by_event(hits: &[Hit]) -> Vec<(String, Vec<Hit>)> {
-    let mut index: HashMap<&str, usize> = HashMap::new();
-    let mut groups: Vec<(String, Vec<Hit>)> = Vec::new();
+pub fn group_by_event(hits: &[Hit]) -> Vec<(u64, Vec<Hit>)> {
+    let mut index: HashMap<u64, usize> = HashMap::new();
+    let mut groups: Vec<(u64, Vec<Hit>)> = Vec::new();
     for h in hits {
-        let i = *index.entry(h.event_id.as_str()).or_insert_with(|| {
-            groups.push((h.event_id.clone(), Vec::new()));
+        let i = *index.entry(h.event_id).or_insert_with(|| {
+            groups.push((h.event_id, Vec::new()));
             groups.len() - 1
         });
         groups[i].1.push(h.clone());
@@ -256,28 +273,10 @@ pub fn group_by_event(hits: &[Hit]) -> Vec<(String, Vec<Hit>)> {
     groups
 }
 
-/// The `hits.csv` text: `event_id,sensor_id,arrival_s,amplitude_db,recorded`.
-pub fn hits_csv(hits: &[Hit]) -> String {
-    let mut s = String::from("event_id,sensor_id,arrival_s,amplitude_db,recorded\n");
-    for h in hits {
-        let amp = h
-            .amplitude_db
-            .filter(|a| a.is_finite())
-            .map(|a| format!("{a:.3}"))
-            .unwrap_or_default();
-        let _ = writeln!(
-            s,
-            "{},{},{:.12e},{},{}",
-            h.event_id, h.sensor_id, h.arrival_s, amp, h.recorded
-        );
-    }
-    s
-}
-
 /// A located event with, when known, its true (DEM) origin.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LocatedEvent {
-    pub event_id: String,
+    pub event_id: u64,
     pub location: Location,
     /// The known origin \[m\] (DEM hypocentre), if any.
     pub origin: Option<Vector3<f64>>,
@@ -287,7 +286,7 @@ pub struct LocatedEvent {
 
 impl LocatedEvent {
     /// Attach a known origin and compute the distance.
-    pub fn new(event_id: String, location: Location, origin: Option<Vector3<f64>>) -> Self {
+    pub fn new(event_id: u64, location: Location, origin: Option<Vector3<f64>>) -> Self {
         let distance_to_origin_m = match (location.position, origin) {
             (Some(p), Some(o)) => Some((p - o).norm()),
             _ => None,
@@ -303,48 +302,4 @@ impl LocatedEvent {
     pub fn status(&self) -> LocateStatus {
         self.location.status
     }
-}
-
-/// The `located.csv` text. Columns: `event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,
-/// semi_axis1_95_mm,semi_axis2_95_mm,semi_axis3_95_mm` (semi-axes of the 95 % error ellipsoid,
-/// largest first), `origin_x_mm,origin_y_mm,origin_z_mm,distance_mm` (empty when no origin is
-/// known), and `vp_m_s`, the velocity the locator used. Empty fields where a value does not exist
-/// (e.g. too few hits).
-pub fn located_csv(events: &[LocatedEvent]) -> String {
-    let mut s = String::from(
-        "event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,semi_axis1_95_mm,semi_axis2_95_mm,\
-         semi_axis3_95_mm,origin_x_mm,origin_y_mm,origin_z_mm,distance_mm,vp_m_s\n",
-    );
-    let mm = |v: Option<f64>| v.map(|v| format!("{:.4}", v * 1e3)).unwrap_or_default();
-    let sci = |v: Option<f64>| v.map(|v| format!("{v:.9e}")).unwrap_or_default();
-    for e in events {
-        let l = &e.location;
-        let p = l.position;
-        let ax = l.ellipsoid.map(|el| el.semi_axes_m);
-        let o = e.origin;
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            e.event_id,
-            l.status.as_str(),
-            mm(p.map(|p| p.x)),
-            mm(p.map(|p| p.y)),
-            mm(p.map(|p| p.z)),
-            sci(l.origin_time_s),
-            sci(l.rms_s),
-            l.n_hits,
-            mm(ax.map(|a| a[0])),
-            mm(ax.map(|a| a[1])),
-            mm(ax.map(|a| a[2])),
-            mm(o.map(|o| o.x)),
-            mm(o.map(|o| o.y)),
-            mm(o.map(|o| o.z)),
-            mm(e.distance_to_origin_m),
-            Some(l.vp_m_s)
-                .filter(|v| v.is_finite())
-                .map(|v| format!("{v:.2}"))
-                .unwrap_or_default(),
-        );
-    }
-    s
 }

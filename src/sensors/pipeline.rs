@@ -2,11 +2,10 @@
 
 use super::array::SensorArray;
 use super::locate::{LocateConfig, LocateError, LocateStatus, Locator};
-use super::picks::{group_by_event, hits_csv, located_csv, LocatedEvent};
+use super::picks::{group_by_event, LocatedEvent};
 use super::stats::{median, quantile};
 use super::travel::{synthesize_hits, Hit, SourceEvent, SynthConfig, TravelError};
 use std::collections::HashMap;
-use std::path::Path;
 use thiserror::Error;
 
 /// Which velocity the locator uses for each event.
@@ -33,7 +32,8 @@ pub enum PipelineError {
 /// What [`process_catalogue`] returns.
 #[derive(Debug, Clone, PartialEq)]
 pub struct CatalogueReport {
-    /// Every (event, sensor) pair, recorded or not (write with [`hits_csv`]).
+    /// Every (event, sensor) pair, recorded or not (written by
+    /// `crate::output::sensor_files::save_catalogue_report`).
     pub hits: Vec<Hit>,
     /// One per input event, in catalogue order, with the distance to the DEM origin.
     pub located: Vec<LocatedEvent>,
@@ -46,15 +46,6 @@ pub struct CatalogueReport {
     pub error_median_m: Option<f64>,
     /// 90th percentile (type-7 quantile) of the location error over located events \[m\].
     pub error_p90_m: Option<f64>,
-}
-
-impl CatalogueReport {
-    /// Write `hits.csv` and `located.csv` into `dir` (created if missing).
-    pub fn write(&self, dir: &Path) -> std::io::Result<()> {
-        std::fs::create_dir_all(dir)?;
-        std::fs::write(dir.join("hits.csv"), hits_csv(&self.hits))?;
-        std::fs::write(dir.join("located.csv"), located_csv(&self.located))
-    }
 }
 
 /// Make hits for a catalogue ([`synthesize_hits`]: straight rays, amplitude and threshold, pick
@@ -74,17 +65,16 @@ pub fn process_catalogue(
     }
     let hits = synthesize_hits(events, array, synth)?;
     let locator = Locator::new(*locate)?;
-    let groups: HashMap<String, Vec<Hit>> = group_by_event(&hits).into_iter().collect();
+    let groups: HashMap<u64, Vec<Hit>> = group_by_event(&hits).into_iter().collect();
     let mut located = Vec::with_capacity(events.len());
     for ev in events {
-        let id = ev.id.to_string();
         let vp = match velocity {
             LocationVelocity::Configured => locate.vp_m_s,
             LocationVelocity::SameAsForward => synth.velocity.vp_at(ev.crack_density),
         };
-        let h = groups.get(&id).map(Vec::as_slice).unwrap_or(&[]);
+        let h = groups.get(&ev.id).map(Vec::as_slice).unwrap_or(&[]);
         let loc = locator.locate_hits_with_vp(h, array, vp);
-        located.push(LocatedEvent::new(id, loc, Some(ev.position)));
+        located.push(LocatedEvent::new(ev.id, loc, Some(ev.position)));
     }
     let errs: Vec<f64> = located
         .iter()

@@ -20,7 +20,7 @@ pub enum TravelError {
     },
     #[error("event {id}: field `{field}` = {value} is not a finite number")]
     BadEvent {
-        id: String,
+        id: u64,
         field: &'static str,
         value: String,
     },
@@ -296,7 +296,7 @@ impl SourceEvent {
 
     fn validate(&self) -> Result<(), TravelError> {
         let bad = |field, value: String| TravelError::BadEvent {
-            id: self.id.to_string(),
+            id: self.id,
             field,
             value,
         };
@@ -319,7 +319,7 @@ impl SourceEvent {
 /// One hit: an event's arrival at one sensor. From the forward model or from a lab picks file.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Hit {
-    pub event_id: String,
+    pub event_id: u64,
     pub sensor_id: String,
     /// Picked arrival time \[s\] (with pick noise for synthetic hits).
     pub arrival_s: f64,
@@ -402,7 +402,7 @@ pub fn synthesize_hits(
             };
             let amp = cfg.amplitude.amplitude_db(ev.m0, r);
             hits.push(Hit {
-                event_id: ev.id.to_string(),
+                event_id: ev.id,
                 sensor_id: s.id.clone(),
                 arrival_s: ev.time_s + r / vp + noise,
                 amplitude_db: Some(amp),

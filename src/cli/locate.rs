@@ -5,12 +5,13 @@
 //! demae locate --sensors sensors/paper-six.toml --known-sources grid --out resolution.csv
 //! ```
 
-use super::array::{SensorArray, Specimen};
-use super::known::{grid_sources, plot_resolution_png, resolution_csv, resolution_map};
-use super::locate::{LocateConfig, LocateStatus, Locator, ELLIPSOID_CONFIDENCE};
-use super::picks::{group_by_event, located_csv, parse_picks, parse_points_mm, LocatedEvent};
-use super::stats::{median, quantile};
-use super::travel::vp_from_elastic;
+use crate::output::sensor_files::{plot_resolution_png, save_located_csv, save_resolution_csv};
+use crate::sensors::known::{grid_sources, resolution_map};
+use crate::sensors::locate::{LocateConfig, LocateStatus, Locator, ELLIPSOID_CONFIDENCE};
+use crate::sensors::picks::{group_by_event, parse_picks, parse_points_mm, LocatedEvent};
+use crate::sensors::stats::{median, quantile};
+use crate::sensors::travel::vp_from_elastic;
+use crate::sensors::{SensorArray, Specimen};
 use anyhow::{bail, Context};
 use std::collections::HashMap;
 use std::path::PathBuf;
@@ -124,11 +125,9 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
                 .collect()
         };
         let map = resolution_map(&sources, &array, &locator, sigma, args.trials, args.seed);
-        std::fs::write(&args.out, resolution_csv(&map))
-            .with_context(|| format!("writing {}", args.out.display()))?;
+        save_resolution_csv(&args.out, &map)?;
         let png = args.out.with_extension("png");
-        plot_resolution_png(&png, &map, &array, &specimen)
-            .with_context(|| format!("writing {}", png.display()))?;
+        plot_resolution_png(&png, &map, &array, &specimen)?;
         println!(
             "known sources: {} positions x {} trials, pick sigma {} us: location error \
              median {:.4} mm, p90 {:.4} mm, {:.1} % converged; wrote {} and {}",
@@ -151,7 +150,7 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
         .with_context(|| format!("reading {}", picks_path.display()))?;
     let hits =
         parse_picks(&text, &array).with_context(|| format!("in {}", picks_path.display()))?;
-    let origins: HashMap<String, nalgebra::Vector3<f64>> = match &args.origins {
+    let origins: HashMap<u64, nalgebra::Vector3<f64>> = match &args.origins {
         Some(p) => {
             let t =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
@@ -173,8 +172,7 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
         let origin = origins.get(&id).copied();
         located.push(LocatedEvent::new(id, loc, origin));
     }
-    std::fs::write(&args.out, located_csv(&located))
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    save_located_csv(&args.out, &located)?;
     let mut counts: HashMap<&str, usize> = HashMap::new();
     for e in &located {
         *counts.entry(e.status().as_str()).or_default() += 1;
