@@ -65,11 +65,6 @@ impl AeMonitor {
         self.open.len()
     }
 
-    /// Number of cracks seen so far.
-    pub fn cracks_seen(&self) -> usize {
-        self.crack_event.len()
-    }
-
     /// Events closed so far (in order of closing).
     pub fn closed_events(&self) -> &[AeEvent] {
         &self.closed

@@ -76,7 +76,7 @@ impl Quaternion {
     /// The shortest rotation taking the unit vector `from` onto the unit vector `to`.
     /// Both must be unit vectors. Antiparallel vectors give a half turn about an axis
     /// perpendicular to `from`.
-    pub fn rotation_between(from: [f64; 3], to: [f64; 3]) -> Self {
+    fn rotation_between(from: [f64; 3], to: [f64; 3]) -> Self {
         let d = from[0] * to[0] + from[1] * to[1] + from[2] * to[2];
         if d < -1.0 + 1e-12 {
             // Half turn about any axis perpendicular to `from`.

@@ -574,7 +574,6 @@ struct Throttle {
     interval: f64,
     last: Option<f64>,
     frames: u32,
-    force: bool,
 }
 
 impl Throttle {
@@ -583,21 +582,18 @@ impl Throttle {
             interval,
             last: None,
             frames: 0,
-            force: false,
         }
     }
     fn due(&self, sim_t: f64) -> bool {
-        self.force
-            || match self.last {
-                None => true,
-                // A small tolerance so that frames requested every `interval` are all taken.
-                Some(l) => sim_t - l >= self.interval * (1.0 - 1e-9),
-            }
+        match self.last {
+            None => true,
+            // A small tolerance so that frames requested every `interval` are all taken.
+            Some(l) => sim_t - l >= self.interval * (1.0 - 1e-9),
+        }
     }
     /// Record a written frame; true if the interval just doubled.
     fn taken(&mut self, sim_t: f64, per_doubling: u32) -> bool {
         self.last = Some(sim_t);
-        self.force = false;
         self.frames += 1;
         if per_doubling > 0 && self.frames.is_multiple_of(per_doubling) && self.interval > 0.0 {
             self.interval *= 2.0;
@@ -754,13 +750,8 @@ impl<W: Write + Seek> McapLogger<W> {
         Ok(logger)
     }
 
-    /// The options in force.
-    pub fn options(&self) -> &McapOptions {
-        &self.opts
-    }
-
     /// Log time [ns] of simulated time `sim_t` [s]: `start_time_ns + round(sim_t · time_scale · 1e9)`.
-    pub fn log_time_ns(&self, sim_t: f64) -> Option<u64> {
+    fn log_time_ns(&self, sim_t: f64) -> Option<u64> {
         if !(sim_t.is_finite() && sim_t >= 0.0) {
             return None;
         }
@@ -779,13 +770,6 @@ impl<W: Write + Seek> McapLogger<W> {
     /// Would a membrane frame at `sim_t` be written?
     pub fn membrane_due(&self, sim_t: f64) -> bool {
         self.membrane.due(sim_t)
-    }
-
-    /// Write the next particle frame and the next membrane frame whatever the scene interval
-    /// (e.g. for the last state of the test).
-    pub fn force_next_scene(&mut self) {
-        self.particles.force = true;
-        self.membrane.force = true;
     }
 
     fn time(&mut self, what: &'static str, sim_t: f64) -> Result<u64> {

@@ -31,7 +31,7 @@ pub fn hits_csv(hits: &[Hit]) -> String {
 /// largest first), `origin_x_mm,origin_y_mm,origin_z_mm,distance_mm` (empty when no origin is
 /// known), and `vp_m_s`, the velocity the locator used. Empty fields where a value does not exist
 /// (e.g. too few hits).
-pub fn located_csv(events: &[LocatedEvent]) -> String {
+fn located_csv(events: &[LocatedEvent]) -> String {
     let mut s = String::from(
         "event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,semi_axis1_95_mm,semi_axis2_95_mm,\
          semi_axis3_95_mm,origin_x_mm,origin_y_mm,origin_z_mm,distance_mm,vp_m_s\n",
@@ -70,7 +70,7 @@ pub fn located_csv(events: &[LocatedEvent]) -> String {
     s
 }
 
-/// Write `hits.csv` ([`hits_csv`]) and `located.csv` ([`located_csv`]) of a report into `dir`
+/// Write `hits.csv` ([`hits_csv`]) and `located.csv` (`located_csv`) of a report into `dir`
 /// (created if missing).
 pub fn save_catalogue_report(dir: &Path, report: &CatalogueReport) -> Result<(), OutputError> {
     std::fs::create_dir_all(dir).map_err(OutputError::io(dir))?;
@@ -81,7 +81,7 @@ pub fn save_catalogue_report(dir: &Path, report: &CatalogueReport) -> Result<(),
     )
 }
 
-/// Write `located.csv` ([`located_csv`]) to `path`.
+/// Write `located.csv` (`located_csv`) to `path`.
 pub fn save_located_csv(path: &Path, events: &[LocatedEvent]) -> Result<(), OutputError> {
     save(path, located_csv(events).as_bytes())
 }

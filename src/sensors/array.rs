@@ -57,7 +57,7 @@ impl Specimen {
     }
 
     /// How far `p` lies outside the specimen \[m\] (0 inside or on the surface).
-    pub fn distance_outside(&self, p: &Vector3<f64>) -> f64 {
+    fn distance_outside(&self, p: &Vector3<f64>) -> f64 {
         let r = (p.x * p.x + p.y * p.y).sqrt();
         let dr = (r - self.radius_m).max(0.0);
         let dz = (-p.z).max(p.z - self.height_m).max(0.0);

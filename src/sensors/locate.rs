@@ -225,11 +225,6 @@ impl Locator {
         Ok(Locator { config, grid })
     }
 
-    /// Number of nodes in the start grid.
-    pub fn grid_len(&self) -> usize {
-        self.grid.len()
-    }
-
     /// Locate one event from its observations, with the configured velocity.
     pub fn locate(&self, obs: &[Observation]) -> Location {
         self.locate_with_vp(obs, self.config.vp_m_s)
@@ -237,7 +232,7 @@ impl Locator {
 
     /// Locate one event with velocity `vp_m_s` instead of the configured one (a non-finite or
     /// non-positive value falls back to the configured velocity).
-    pub fn locate_with_vp(&self, obs: &[Observation], vp_m_s: f64) -> Location {
+    fn locate_with_vp(&self, obs: &[Observation], vp_m_s: f64) -> Location {
         let n = obs.len();
         if n < 4 {
             return Location::too_few(n);

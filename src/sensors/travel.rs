@@ -104,14 +104,6 @@ pub enum VelocityModel {
 }
 
 impl VelocityModel {
-    /// The crack-density model with the default β = [`beta_dry_penny_cracks`]`(nu)`.
-    pub fn crack_density_default(vp0_m_s: f64, nu: f64) -> VelocityModel {
-        VelocityModel::CrackDensity {
-            vp0_m_s,
-            beta: beta_dry_penny_cracks(nu),
-        }
-    }
-
     /// vp \[m/s\] at crack density `crack_density`.
     pub fn vp_at(&self, crack_density: f64) -> f64 {
         match *self {
@@ -187,11 +179,6 @@ impl AmplitudeModel {
     pub const DEFAULT_ALPHA_NP_PER_M: f64 = 3.0;
     /// Distances below this are treated as this \[m\] (1 mm; a Nano30 face is 8 mm across).
     pub const R_MIN_M: f64 = 1e-3;
-
-    /// α = π f / (Q v) \[Np/m\] for frequency `f_hz`, quality factor `q`, velocity `v_m_s`.
-    pub fn alpha_from_q(f_hz: f64, q: f64, v_m_s: f64) -> f64 {
-        std::f64::consts::PI * f_hz / (q * v_m_s)
-    }
 
     /// Amplitude \[dB ref 1 µV\] of an event of moment `m0` \[N·m\] at distance `r_m` \[m\].
     /// −∞ for m0 ≤ 0.

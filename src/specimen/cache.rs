@@ -19,7 +19,7 @@ struct CachedPack {
 }
 
 /// FNV-1a 64-bit hash of the spec's JSON: stable across runs and platforms.
-pub fn pack_key(spec: &CylinderPackSpec) -> String {
+fn pack_key(spec: &CylinderPackSpec) -> String {
     let text = format!(
         "v{PACK_VERSION}:{}",
         serde_json::to_string(spec).unwrap_or_default()
