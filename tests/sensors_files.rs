@@ -1,7 +1,7 @@
 //! Sensor files, picks files, output CSV and the `locate` command, through the public API.
 
-use demae::sensors::cli::{run, LocateArgs};
-use demae::sensors::picks::{hits_csv, parse_picks};
+use demae::output::sensor_files::hits_csv;
+use demae::sensors::picks::{parse_picks, parse_points_mm};
 use demae::sensors::{
     synthesize_hits, AmplitudeModel, SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
 };
@@ -124,7 +124,7 @@ fn picks_parser_accepts_good_and_names_bad_rows() {
     assert_eq!(h.len(), 4);
     assert_eq!(h[1].amplitude_db, None);
     assert_eq!(h[2].amplitude_db, Some(48.5));
-    assert_eq!(h[3].event_id, "2");
+    assert_eq!(h[3].event_id, 2);
 
     let bad = |text: &str| parse_picks(text, &array).unwrap_err().to_string();
     // Line numbers count from 1 and include the comment line.
@@ -163,6 +163,32 @@ fn picks_parser_accepts_good_and_names_bad_rows() {
     assert!(e.contains("header"), "{e}");
 }
 
+/// An event id is a non-negative integer (`u64`): anything else is refused with the row, the
+/// field and the value, in picks and in origins files.
+#[test]
+fn event_ids_must_be_non_negative_integers() {
+    let array = SensorArray::paper_six();
+    for bad_id in ["-1", "1.5", "A7", "1e3", "+2", "18446744073709551616"] {
+        let text = GOOD.replace("2,S4,2.0e-5,61", &format!("{bad_id},S4,2.0e-5,61"));
+        let e = parse_picks(&text, &array).unwrap_err().to_string();
+        assert!(
+            e.contains("row 6") && e.contains("`event_id`") && e.contains(&format!("`{bad_id}`")),
+            "{bad_id}: {e}"
+        );
+    }
+    let h = parse_picks(&GOOD.replace("2,S4", "18446744073709551615,S4"), &array).unwrap();
+    assert_eq!(h[3].event_id, u64::MAX);
+    let e = parse_points_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\nE8,-12,10,12\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("row 3") && e.contains("`event_id`") && e.contains("`E8`"),
+        "{e}"
+    );
+    let p = parse_points_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\n").unwrap();
+    assert_eq!(p[0].0, Some(7));
+}
+
 /// hits.csv reads back as the recorded picks it contains (unrecorded rows are skipped), with
 /// arrivals to the 13 significant digits written (relative 5e-13).
 #[test]
@@ -188,6 +214,25 @@ fn hits_csv_round_trips_through_the_picks_parser() {
     }
 }
 
+/// The flags of `demae locate`, run as the user runs it (the binary).
+struct LocateArgs {
+    sensors: std::path::PathBuf,
+    picks: Option<std::path::PathBuf>,
+    out: std::path::PathBuf,
+    vp_m_s: Option<f64>,
+    e_gpa: f64,
+    nu: f64,
+    density_kg_m3: f64,
+    radius_mm: f64,
+    height_mm: f64,
+    pick_sigma_us: f64,
+    origins: Option<std::path::PathBuf>,
+    known_sources: Option<String>,
+    grid_spacing_mm: f64,
+    trials: usize,
+    seed: u64,
+}
+
 fn args(dir: &std::path::Path) -> LocateArgs {
     LocateArgs {
         sensors: paper_file(),
@@ -205,6 +250,47 @@ fn args(dir: &std::path::Path) -> LocateArgs {
         grid_spacing_mm: 5.0,
         trials: 10,
         seed: 1,
+    }
+}
+
+/// Run `demae locate` with these flags: Ok, or Err with what it printed on stderr (and it must
+/// then exit non-zero without a panic).
+fn run(a: &LocateArgs) -> Result<(), String> {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_demae"));
+    c.arg("locate").arg("--sensors").arg(&a.sensors);
+    c.arg("--out").arg(&a.out);
+    if let Some(p) = &a.picks {
+        c.arg("--picks").arg(p);
+    }
+    if let Some(v) = a.vp_m_s {
+        c.arg("--vp-m-s").arg(v.to_string());
+    }
+    for (flag, v) in [
+        ("--e-gpa", a.e_gpa),
+        ("--nu", a.nu),
+        ("--density-kg-m3", a.density_kg_m3),
+        ("--radius-mm", a.radius_mm),
+        ("--height-mm", a.height_mm),
+        ("--pick-sigma-us", a.pick_sigma_us),
+        ("--grid-spacing-mm", a.grid_spacing_mm),
+    ] {
+        c.arg(flag).arg(v.to_string());
+    }
+    if let Some(o) = &a.origins {
+        c.arg("--origins").arg(o);
+    }
+    if let Some(k) = &a.known_sources {
+        c.arg("--known-sources").arg(k);
+    }
+    c.arg("--trials").arg(a.trials.to_string());
+    c.arg("--seed").arg(a.seed.to_string());
+    let out = c.output().expect("run demae locate");
+    let err = String::from_utf8_lossy(&out.stderr).to_string();
+    assert!(!err.contains("panicked"), "{err}");
+    if out.status.success() {
+        Ok(())
+    } else {
+        Err(err)
     }
 }
 
@@ -259,7 +345,7 @@ fn locate_command_writes_located_csv() {
     )
     .unwrap();
     a.picks = Some(dir.join("bad.csv"));
-    let e = format!("{:#}", run(&a).unwrap_err());
+    let e = run(&a).unwrap_err();
     assert!(e.contains("row 2") && e.contains("soon"), "{e}");
 }
 
@@ -306,10 +392,10 @@ fn locate_command_default_vp_and_source_csv() {
     assert_eq!(csv.lines().count(), 2 + 3);
 
     a.radius_mm = f64::NAN;
-    let e = format!("{:#}", run(&a).unwrap_err());
+    let e = run(&a).unwrap_err();
     assert!(e.contains("radius_mm") && e.contains("NaN"), "{e}");
     a.radius_mm = 25.0;
     a.nu = 0.6;
-    let e = format!("{:#}", run(&a).unwrap_err());
+    let e = run(&a).unwrap_err();
     assert!(e.contains("nu") && e.contains("0.6"), "{e}");
 }

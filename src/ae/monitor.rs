@@ -22,8 +22,8 @@ pub struct AeMonitor {
     crack_speed: f64,
     open: Vec<OpenEvent>,
     closed: Vec<AeEvent>,
-    crack_event: Vec<u32>,
-    next_event: u32,
+    crack_event: Vec<u64>,
+    next_event: u64,
     ambiguous: u32,
     scratch: Vec<Interaction>,
     pool: Vec<Vec<Baseline>>,
@@ -63,11 +63,6 @@ impl AeMonitor {
     /// Number of events whose duration has not ended.
     pub fn open_events(&self) -> usize {
         self.open.len()
-    }
-
-    /// Number of cracks seen so far.
-    pub fn cracks_seen(&self) -> usize {
-        self.crack_event.len()
     }
 
     /// Events closed so far (in order of closing).

@@ -1,5 +1,6 @@
 //! The `demae` command line: flag parsing and printing only; the library does the work.
 pub mod bench;
+pub mod locate;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -25,7 +26,7 @@ enum Command {
     Triaxial(triaxial::TriaxialArgs),
     /// Locate AE events from arrival-time picks (a lab AE system's export, or demae's hits.csv),
     /// or map the array's location error with known sources.
-    Locate(demae::sensors::cli::LocateArgs),
+    Locate(crate::cli::locate::LocateArgs),
 }
 
 #[derive(clap::Args)]
@@ -64,7 +65,7 @@ pub fn main() -> i32 {
     let res = match cli.command {
         Command::Bench(a) => bench(a),
         Command::Triaxial(a) => triaxial::run(&a),
-        Command::Locate(a) => demae::sensors::cli::run(&a),
+        Command::Locate(a) => crate::cli::locate::run(&a),
     };
     match res {
         Ok(()) => 0,

@@ -160,7 +160,7 @@ impl McapObserver {
             let glyphs: Vec<EventGlyph> = closed[self.events_logged..]
                 .iter()
                 .map(|ev| EventGlyph {
-                    id: ev.id as u64,
+                    id: ev.id,
                     position: ev.centre,
                     magnitude: ev.mw,
                 })
@@ -215,7 +215,7 @@ impl McapObserver {
     pub fn finish(mut self, t: f64, stop_reason: &str) -> Result<McapFile, OutputError> {
         if let Some(message) = self.error.take() {
             return Err(OutputError::Mcap {
-                path: self.path,
+                path: self.path.display().to_string(),
                 message,
             });
         }
@@ -223,10 +223,7 @@ impl McapObserver {
             .log_message(t, LogLevel::Info, &format!("test ends: {stop_reason}"))?;
         let summary = self.logger.finish()?;
         let partial = self.path.with_extension("mcap.partial");
-        std::fs::rename(&partial, &self.path).map_err(|source| OutputError::Io {
-            path: self.path.clone(),
-            source,
-        })?;
+        std::fs::rename(&partial, &self.path).map_err(OutputError::io(&self.path))?;
         Ok(McapFile {
             bytes: std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0),
             path: self.path,

@@ -1,49 +1,37 @@
-//! Output of a run: every file a run writes is written here, from data the other layers hand
-//! over. The run folder ([`run_files`]: CSV catalogues, `summary.json`, the four-pressure table,
-//! plots), the MCAP logger for Foxglove ([`mcap`], with the Foxglove JSON message types in
-//! [`foxglove`] and the test's observer in [`mcap_observer`]; see `src/output/FOXGLOVE.md` for how
-//! to view a file). Files are written to a temporary name and renamed
-//! ([`results::write_atomic`]), so a folder never holds a half-written file under its final name.
+//! Output of a run: every file the program writes.
 //!
-//! Output reads every layer; no layer below imports it.
+//! * [`results`]: `stress_strain.csv`, `cracks.csv` and the stress–strain plot;
+//! * [`ae_files`] and [`ae_plots`]: the AE catalogue's CSV files and plots;
+//! * [`sensor_files`]: `hits.csv`, `located.csv`, the resolution map (CSV and PNG);
+//! * [`mod@mcap`]: the MCAP logger for Foxglove, with the Foxglove JSON message types in
+//!   [`foxglove`]; see `src/output/FOXGLOVE.md` for how to view a file;
+//! * [`files`]: the error type and the atomic write (temporary file in the same folder, renamed).
+//! * [`run_files`]: a run folder from the run layer's results: the CSV catalogues,
+//!   `summary.json`, the plots and the four-pressure table; [`mcap_observer`]: the MCAP writer as
+//!   an observer of the test.
+//!
+//! This layer takes plain data (catalogues, slices of positions, radii, glyph structs) and knows
+//! nothing of the engine except in [`mcap_observer`], which reads it; `ae` and `sensors` write no
+//! files. Output reads every layer; only the run layer and the CLI import it.
 
+pub mod ae_files;
+pub mod ae_plots;
+pub mod files;
 pub mod foxglove;
 pub mod mcap;
+pub mod sensor_files;
 
+pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;
 pub use self::mcap::{
-    write_demo, CrackGlyph, EventGlyph, LocatedGlyph, McapError, McapLogger, McapOptions,
-    McapSummary, ParticleView, SensorGlyph, TestState,
+    CrackGlyph, EventGlyph, LocatedGlyph, McapError, McapLogger, McapOptions, McapSummary,
+    ParticleView, SensorGlyph, TestState,
 };
 pub mod mcap_observer;
 pub mod results;
 pub mod run_files;
 
 pub use mcap_observer::{McapFile, McapObserver};
-
-/// A file of the run could not be written.
-#[derive(Debug, thiserror::Error)]
-pub enum OutputError {
-    #[error("cannot write {path}: {source}")]
-    Io {
-        path: std::path::PathBuf,
-        source: std::io::Error,
-    },
-    #[error("writing {path} failed: {message}")]
-    Mcap {
-        path: std::path::PathBuf,
-        message: String,
-    },
-    #[error(transparent)]
-    McapLog(#[from] McapError),
-    #[error("cannot draw {path}: {message}")]
-    Plot {
-        path: std::path::PathBuf,
-        message: String,
-    },
-    #[error("cannot encode {what}: {message}")]
-    Encode { what: &'static str, message: String },
-}
 
 /// Register the embedded DejaVu Sans as plotters' "sans-serif" (ab_glyph does no system font
 /// lookup); every plot calls this first.

@@ -2,7 +2,8 @@
 //! `events.csv`, `hits.csv`, `located.csv`, `summary.json`, the plots, and for a multi-pressure
 //! run `table.md`/`table.csv`. Every file is written atomically (temporary name, then rename).
 
-use super::results::{cracks_csv, plot_stress_strain, stress_strain_csv, write_atomic};
+use super::files::{draw_atomic, save};
+use super::results::{cracks_csv, plot_stress_strain, stress_strain_csv};
 use super::OutputError;
 use crate::run::TestResults;
 use crate::scene::{LabResults, Scene};
@@ -10,25 +11,16 @@ use crate::specimen::pack::PackReport;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
-fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-    move |source| OutputError::Io {
-        path: path.to_path_buf(),
-        source,
-    }
-}
-
 /// Write `bytes` to `dir/name` atomically.
 fn put(dir: &Path, name: &str, bytes: &[u8]) -> Result<PathBuf, OutputError> {
     let path = dir.join(name);
-    write_atomic(&path, bytes).map_err(io(&path))?;
+    save(&path, bytes)?;
     Ok(path)
 }
 
-fn plot(path: PathBuf, r: anyhow::Result<()>) -> Result<(), OutputError> {
-    r.map_err(|e| OutputError::Plot {
-        path,
-        message: format!("{e:#}"),
-    })
+/// Draw a plot into `path` atomically with `f(tmp_path)`.
+fn plot(path: &Path, f: impl FnOnce(&Path) -> anyhow::Result<()>) -> Result<(), OutputError> {
+    draw_atomic(path, |tmp| f(tmp).map_err(|e| format!("{e:#}")))
 }
 
 /// Every file of one finished test, into `dir`.
@@ -43,12 +35,8 @@ pub fn write_test(
     let mut crack_event: Option<Vec<Option<u64>>> = None;
     if let Some(ae) = &t.ae {
         let cat = &ae.catalogue;
-        let path = dir.join("events.csv");
-        cat.save_events_csv(&path).map_err(|e| OutputError::Io {
-            path: path.clone(),
-            source: std::io::Error::other(e.to_string()),
-        })?;
-        crack_event = Some(cat.crack_event.iter().map(|&e| Some(e as u64)).collect());
+        super::ae_files::save_events_csv(&dir.join("events.csv"), cat)?;
+        crack_event = Some(cat.crack_event.iter().map(|&e| Some(e)).collect());
         if scene.output.plots && !cat.events.is_empty() {
             write_ae_plots(dir, t, &title)?;
         }
@@ -57,7 +45,7 @@ pub fn write_test(
         let ae =
             t.ae.as_ref()
                 .expect("the sensor layer runs on the AE catalogue");
-        sr.report.write(dir).map_err(io(dir))?;
+        super::sensor_files::save_catalogue_report(dir, &sr.report)?;
         if scene.output.plots {
             plot_located(dir, &ae.catalogue, &sr.report, &stage_times(t))?;
         }
@@ -73,11 +61,9 @@ pub fn write_test(
         cracks_csv(&out.cracks, crack_event.as_deref()).as_bytes(),
     )?;
     if scene.output.plots {
-        let path = dir.join("stress_strain.png");
-        plot(
-            path.clone(),
-            plot_stress_strain(&path, &out.records, &title),
-        )?;
+        plot(&dir.join("stress_strain.png"), |p| {
+            plot_stress_strain(p, &out.records, &title)
+        })?;
     }
     let summary = summary_json(scene, pack, t)?;
     let text = serde_json::to_string_pretty(&summary).map_err(|e| OutputError::Encode {
@@ -138,27 +124,19 @@ pub fn summary_json(
 }
 
 fn write_ae_plots(dir: &Path, t: &TestResults, title: &str) -> Result<(), OutputError> {
+    use super::ae_plots::{plot_cracks_per_event, plot_cumulative_ae, plot_magnitude_histogram};
     let ae = t.ae.as_ref().expect("called with AE results");
     let ev = &ae.catalogue.events;
-    let err = |path: PathBuf| {
-        move |e: crate::ae::AeError| OutputError::Plot {
-            path,
-            message: e.to_string(),
-        }
-    };
-    let p = dir.join("ae_magnitudes.png");
-    crate::ae::plots::plot_magnitude_histogram(&p, ev, crate::ae::stats::FIG16_BIN_WIDTH, title)
-        .map_err(err(p.clone()))?;
-    let p = dir.join("ae_cracks_per_event.png");
-    crate::ae::plots::plot_cracks_per_event(&p, ev, title).map_err(err(p.clone()))?;
+    let width = crate::ae::stats::FIG16_BIN_WIDTH;
+    plot_magnitude_histogram(&dir.join("ae_magnitudes.png"), ev, width, title)?;
+    plot_cracks_per_event(&dir.join("ae_cracks_per_event.png"), ev, title)?;
     let ss: Vec<(f64, f64)> = t
         .output
         .records
         .iter()
         .map(|r| (r.axial_strain, r.deviatoric_stress_mpa * 1e6))
         .collect();
-    let p = dir.join("ae_cumulative.png");
-    crate::ae::plots::plot_cumulative_ae(&p, ev, &ss, title).map_err(err(p.clone()))?;
+    plot_cumulative_ae(&dir.join("ae_cumulative.png"), ev, &ss, title)?;
     Ok(())
 }
 
@@ -191,8 +169,9 @@ fn plot_located(
     stage_times: &[f64; 3],
 ) -> Result<(), OutputError> {
     for (name, &t) in ["half_peak", "peak", "post_peak"].iter().zip(stage_times) {
-        let path = dir.join(format!("located_{name}.png"));
-        plot(path.clone(), plot_located_one(&path, name, t, cat, report))?;
+        plot(&dir.join(format!("located_{name}.png")), |p| {
+            plot_located_one(p, name, t, cat, report)
+        })?;
     }
     Ok(())
 }
@@ -206,11 +185,8 @@ fn plot_located_one(
 ) -> anyhow::Result<()> {
     use plotters::prelude::*;
     super::fonts();
-    let start: std::collections::HashMap<String, f64> = cat
-        .events
-        .iter()
-        .map(|e| (e.id.to_string(), e.start_time))
-        .collect();
+    let start: std::collections::HashMap<u64, f64> =
+        cat.events.iter().map(|e| (e.id, e.start_time)).collect();
     let root = BitMapBackend::new(path, (1200, 480)).into_drawing_area();
     root.fill(&WHITE)?;
     let panels = root.split_evenly((1, 3));

@@ -71,7 +71,7 @@ pub fn apply(
         .filter(|ev| ev.m0 > 0.0)
         .map(|ev| {
             SourceEvent::new(
-                ev.id as u64,
+                ev.id,
                 ev.start_time,
                 crate::engine::Vec3::from(ev.centre),
                 ev.m0,
@@ -106,11 +106,7 @@ pub fn apply(
 
 /// Located events with their DEM origin and magnitude, for the MCAP view.
 pub fn located_glyphs(report: &CatalogueReport, cat: &AeCatalogue) -> Vec<LocatedGlyph> {
-    let mw: std::collections::HashMap<String, f64> = cat
-        .events
-        .iter()
-        .map(|e| (e.id.to_string(), e.mw))
-        .collect();
+    let mw: std::collections::HashMap<u64, f64> = cat.events.iter().map(|e| (e.id, e.mw)).collect();
     report
         .located
         .iter()
@@ -118,7 +114,7 @@ pub fn located_glyphs(report: &CatalogueReport, cat: &AeCatalogue) -> Vec<Locate
             let p = l.location.position?;
             let o = l.origin?;
             Some(LocatedGlyph {
-                id: l.event_id.parse().unwrap_or(0),
+                id: l.event_id,
                 located: [p.x, p.y, p.z],
                 origin: [o.x, o.y, o.z],
                 magnitude: mw.get(&l.event_id).copied().unwrap_or(f64::NAN),
