@@ -12,6 +12,10 @@ use clap::{Parser, Subcommand};
     about = "3D DEM triaxial tests of bonded-particle rock cores, with acoustic emission"
 )]
 struct Cli {
+    /// Print the diagnostics of the pack and the consolidation servo (`-v`: info, `-vv`: debug);
+    /// RUST_LOG=demae=debug does the same.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -62,6 +66,15 @@ struct BenchArgs {
 
 pub fn main() -> i32 {
     let cli = Cli::parse();
+    let level = match cli.verbose {
+        0 => log::LevelFilter::Warn,
+        1 => log::LevelFilter::Info,
+        _ => log::LevelFilter::Debug,
+    };
+    env_logger::Builder::new()
+        .filter_level(level)
+        .parse_default_env()
+        .init();
     let res = match cli.command {
         Command::Bench(a) => bench(a),
         Command::Triaxial(a) => triaxial::run(&a),
