@@ -616,11 +616,6 @@ impl Scene {
         }
         let c = &f.contact;
         let b = &f.bond;
-        if let Some(phi) = b.friction_angle_deg {
-            if !(0.0..90.0).contains(&phi) {
-                return Err(bad("bond.friction_angle_deg", phi, "must be in [0, 90)"));
-            }
-        }
         let e = &f.engine;
         if !(0.0..1.0).contains(&e.damping) {
             return Err(bad("engine.damping", e.damping, "must be in [0, 1)"));
@@ -633,32 +628,7 @@ impl Scene {
             ));
         }
         let t = &f.test;
-        if t.confining_mpa.is_empty() {
-            return Err(bad(
-                "test.confining_mpa",
-                0.0,
-                "needs at least one pressure",
-            ));
-        }
-        let mut confining = Vec::new();
-        for &p in &t.confining_mpa {
-            confining.push(Stress::from_mpa(nonneg("test.confining_mpa", p)?));
-        }
-        let [w0, w1] = t.modulus_window;
-        if !(0.0 <= w0 && w0 < w1 && w1 < 1.0) {
-            return Err(bad(
-                "test.modulus_window",
-                w0,
-                "must be two fractions of the peak, 0 <= low < high < 1",
-            ));
-        }
-        if !(t.stop_fraction > 0.0 && t.stop_fraction < 1.0) {
-            return Err(bad(
-                "test.stop_fraction",
-                t.stop_fraction,
-                "must be in (0, 1)",
-            ));
-        }
+        let confining = test_checks(t, path)?;
         let servo = servo_settings(&f.servo, &bad)?;
         let resolve = |rel: &str| {
             let q = Path::new(rel);
@@ -673,86 +643,22 @@ impl Scene {
             None => None,
         };
         let ae = match &f.ae {
-            Some(a) => {
-                if a.same_event_rule != "neighbours" {
-                    return Err(SceneError::Invalid {
-                        path: path.to_string(),
-                        key: "ae.same_event_rule".into(),
-                        value: format!("{:?}", a.same_event_rule),
-                        why: "the only rule implemented is \"neighbours\" (a crack joins an open event when one of its particles is a source particle of the event or touches one)".into(),
-                    });
-                }
-                if !(a.crack_speed_fraction > 0.0 && a.crack_speed_fraction.is_finite()) {
-                    return Err(bad(
-                        "ae.crack_speed_fraction",
-                        a.crack_speed_fraction,
-                        "must be a positive fraction of the shear-wave speed",
-                    ));
-                }
-                if !a.mw_constant.is_finite() {
-                    return Err(bad("ae.mw_constant", a.mw_constant, "must be finite"));
-                }
-                if !(a.shear_wave_poisson > -1.0 && a.shear_wave_poisson < 0.5) {
-                    return Err(bad(
-                        "ae.shear_wave_poisson",
-                        a.shear_wave_poisson,
-                        "must be in (-1, 0.5)",
-                    ));
-                }
-                Some(AeSettings {
-                    crack_speed_fraction: a.crack_speed_fraction,
-                    mw_constant: a.mw_constant,
-                    shear_wave_young: pos("ae.shear_wave_young_gpa", a.shear_wave_young_gpa)? * 1e9,
-                    shear_wave_poisson: a.shear_wave_poisson,
-                })
-            }
+            Some(a) => Some(ae_settings(a, path)?),
             None => None,
         };
-        let sensors = match &f.sensors {
-            Some(sn) => {
-                if ae.is_none() {
-                    return Err(SceneError::Invalid {
-                        path: path.to_string(),
-                        key: "sensors".into(),
-                        value: format!("{:?}", sn.array),
-                        why: "the sensor layer locates AE events: the scene needs an [ae] section too".into(),
-                    });
-                }
-                let vp = match sn.vp_m_s {
-                    Some(v) => Some(pos("sensors.vp_m_s", v)?),
-                    None => None,
-                };
-                Some(SensorSettings {
-                    array: resolve(&sn.array),
-                    vp,
-                    pick_sigma: nonneg("sensors.pick_sigma_us", sn.pick_sigma_us)? * 1e-6,
-                    amplitude_k: pos("sensors.amplitude_k", sn.amplitude_k)?,
-                    attenuation_np_per_m: nonneg(
-                        "sensors.attenuation_np_per_m",
-                        sn.attenuation_np_per_m,
-                    )?,
-                })
-            }
-            None => None,
-        };
-        let o = &f.output;
-        if o.record_every == 0 {
-            return Err(bad("output.record_every", 0.0, "must be at least 1"));
-        }
-        let color: McapColor = o.mcap_color.parse().map_err(|why| SceneError::Invalid {
-            path: path.to_string(),
-            key: "output.mcap_color".into(),
-            value: format!("{:?}", o.mcap_color),
-            why,
-        })?;
-        let output = OutputSettings {
-            record_every: o.record_every,
-            plots: o.plots,
-            mcap: o.mcap.then_some(McapSettings {
-                all_particles: o.mcap_all_particles,
-                color,
-            }),
-        };
+        let sensors =
+            match &f.sensors {
+                Some(sn) if ae.is_none() => return Err(SceneError::Invalid {
+                    path: path.to_string(),
+                    key: "sensors".into(),
+                    value: format!("{:?}", sn.array),
+                    why: "the sensor layer locates AE events: the scene needs an [ae] section too"
+                        .into(),
+                }),
+                Some(sn) => Some(sensor_settings(sn, resolve(&sn.array), path)?),
+                None => None,
+            };
+        let output = output_settings(&f.output, path)?;
         Ok(Scene {
             name: f.name.clone(),
             seed: f.seed,
@@ -764,28 +670,8 @@ impl Scene {
             resolution_scale: scale,
             pack_stress: pos("specimen.pack_stress_mpa", s.pack_stress_mpa)? * 1e6,
             porosity_guess: s.porosity_guess,
-            contact: crate::engine::ContactModel {
-                modulus: pos("contact.modulus_gpa", c.modulus_gpa)? * 1e9,
-                stiffness_ratio: pos("contact.stiffness_ratio", c.stiffness_ratio)?,
-                friction: nonneg("contact.friction", c.friction)?,
-            },
-            bond: crate::engine::BondModel {
-                modulus: pos("bond.modulus_gpa", b.modulus_gpa)? * 1e9,
-                stiffness_ratio: pos("bond.stiffness_ratio", b.stiffness_ratio)?,
-                radius_multiplier: pos("bond.radius_multiplier", b.radius_multiplier)?,
-                tensile_strength: (
-                    pos(
-                        "bond.tensile_strength_mean_mpa",
-                        b.tensile_strength_mean_mpa,
-                    )? * 1e6,
-                    nonneg("bond.tensile_strength_std_mpa", b.tensile_strength_std_mpa)? * 1e6,
-                ),
-                cohesion: (
-                    pos("bond.cohesion_mean_mpa", b.cohesion_mean_mpa)? * 1e6,
-                    nonneg("bond.cohesion_std_mpa", b.cohesion_std_mpa)? * 1e6,
-                ),
-                friction_angle: b.friction_angle_deg.map(f64::to_radians),
-            },
+            contact: contact_model(c, path)?,
+            bond: bond_model(b, path)?,
             gap_ratio: nonneg("bond.gap_ratio", b.gap_ratio)?,
             damping: e.damping,
             timestep_safety: e.timestep_safety,
@@ -911,4 +797,190 @@ fn servo_settings(
         post_peak_records: count("servo.post_peak_records", s.post_peak_records as u64)? as usize,
         loading_step_margin: s.loading_step_margin,
     })
+}
+
+fn invalid(path: &str, key: &str, value: impl std::fmt::Display, why: &str) -> SceneError {
+    SceneError::Invalid {
+        path: path.to_string(),
+        key: key.to_string(),
+        value: value.to_string(),
+        why: why.to_string(),
+    }
+}
+
+fn positive(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
+    if v > 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(invalid(path, key, v, "must be a positive number"))
+    }
+}
+
+fn ae_settings(a: &AeSection, path: &str) -> Result<AeSettings, SceneError> {
+    if a.same_event_rule != "neighbours" {
+        return Err(invalid(
+            path,
+            "ae.same_event_rule",
+            format!("{:?}", a.same_event_rule),
+            "the only rule implemented is \"neighbours\" (a crack joins an open event when one of its particles is a source particle of the event or touches one)",
+        ));
+    }
+    if !a.mw_constant.is_finite() {
+        return Err(invalid(
+            path,
+            "ae.mw_constant",
+            a.mw_constant,
+            "must be finite",
+        ));
+    }
+    if !(a.shear_wave_poisson > -1.0 && a.shear_wave_poisson < 0.5) {
+        return Err(invalid(
+            path,
+            "ae.shear_wave_poisson",
+            a.shear_wave_poisson,
+            "must be in (-1, 0.5)",
+        ));
+    }
+    Ok(AeSettings {
+        crack_speed_fraction: positive(path, "ae.crack_speed_fraction", a.crack_speed_fraction)?,
+        mw_constant: a.mw_constant,
+        shear_wave_young: positive(path, "ae.shear_wave_young_gpa", a.shear_wave_young_gpa)? * 1e9,
+        shear_wave_poisson: a.shear_wave_poisson,
+    })
+}
+
+fn sensor_settings(
+    sn: &SensorsSection,
+    array: PathBuf,
+    path: &str,
+) -> Result<SensorSettings, SceneError> {
+    let vp = match sn.vp_m_s {
+        Some(v) => Some(positive(path, "sensors.vp_m_s", v)?),
+        None => None,
+    };
+    let nonneg = |key: &str, v: f64| {
+        if v >= 0.0 && v.is_finite() {
+            Ok(v)
+        } else {
+            Err(invalid(path, key, v, "must be zero or positive"))
+        }
+    };
+    Ok(SensorSettings {
+        array,
+        vp,
+        pick_sigma: nonneg("sensors.pick_sigma_us", sn.pick_sigma_us)? * 1e-6,
+        amplitude_k: positive(path, "sensors.amplitude_k", sn.amplitude_k)?,
+        attenuation_np_per_m: nonneg("sensors.attenuation_np_per_m", sn.attenuation_np_per_m)?,
+    })
+}
+
+fn output_settings(o: &OutputSection, path: &str) -> Result<OutputSettings, SceneError> {
+    if o.record_every == 0 {
+        return Err(invalid(
+            path,
+            "output.record_every",
+            0,
+            "must be at least 1",
+        ));
+    }
+    let color: McapColor = o.mcap_color.parse().map_err(|why: String| {
+        invalid(
+            path,
+            "output.mcap_color",
+            format!("{:?}", o.mcap_color),
+            &why,
+        )
+    })?;
+    Ok(OutputSettings {
+        record_every: o.record_every,
+        plots: o.plots,
+        mcap: o.mcap.then_some(McapSettings {
+            all_particles: o.mcap_all_particles,
+            color,
+        }),
+    })
+}
+
+fn nonnegative(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
+    if v >= 0.0 && v.is_finite() {
+        Ok(v)
+    } else {
+        Err(invalid(path, key, v, "must be zero or positive"))
+    }
+}
+
+fn contact_model(
+    c: &ContactSection,
+    path: &str,
+) -> Result<crate::engine::ContactModel, SceneError> {
+    Ok(crate::engine::ContactModel {
+        modulus: positive(path, "contact.modulus_gpa", c.modulus_gpa)? * 1e9,
+        stiffness_ratio: positive(path, "contact.stiffness_ratio", c.stiffness_ratio)?,
+        friction: nonnegative(path, "contact.friction", c.friction)?,
+    })
+}
+
+fn bond_model(b: &BondSection, path: &str) -> Result<crate::engine::BondModel, SceneError> {
+    if let Some(phi) = b.friction_angle_deg {
+        if !(0.0..90.0).contains(&phi) {
+            return Err(invalid(
+                path,
+                "bond.friction_angle_deg",
+                phi,
+                "must be in [0, 90)",
+            ));
+        }
+    }
+    let pos = |key: &str, v: f64| positive(path, key, v);
+    let nonneg = |key: &str, v: f64| nonnegative(path, key, v);
+    Ok(crate::engine::BondModel {
+        modulus: pos("bond.modulus_gpa", b.modulus_gpa)? * 1e9,
+        stiffness_ratio: pos("bond.stiffness_ratio", b.stiffness_ratio)?,
+        radius_multiplier: pos("bond.radius_multiplier", b.radius_multiplier)?,
+        tensile_strength: (
+            pos(
+                "bond.tensile_strength_mean_mpa",
+                b.tensile_strength_mean_mpa,
+            )? * 1e6,
+            nonneg("bond.tensile_strength_std_mpa", b.tensile_strength_std_mpa)? * 1e6,
+        ),
+        cohesion: (
+            pos("bond.cohesion_mean_mpa", b.cohesion_mean_mpa)? * 1e6,
+            nonneg("bond.cohesion_std_mpa", b.cohesion_std_mpa)? * 1e6,
+        ),
+        friction_angle: b.friction_angle_deg.map(f64::to_radians),
+    })
+}
+
+/// The test section's pressures (in SI), after its checks.
+fn test_checks(t: &TestSection, path: &str) -> Result<Vec<Stress>, SceneError> {
+    if t.confining_mpa.is_empty() {
+        return Err(invalid(
+            path,
+            "test.confining_mpa",
+            "[]",
+            "needs at least one pressure",
+        ));
+    }
+    let [w0, w1] = t.modulus_window;
+    if !(0.0 <= w0 && w0 < w1 && w1 < 1.0) {
+        return Err(invalid(
+            path,
+            "test.modulus_window",
+            format!("{:?}", t.modulus_window),
+            "must be two fractions of the peak, 0 <= low < high < 1",
+        ));
+    }
+    if !(t.stop_fraction > 0.0 && t.stop_fraction < 1.0) {
+        return Err(invalid(
+            path,
+            "test.stop_fraction",
+            t.stop_fraction,
+            "must be in (0, 1)",
+        ));
+    }
+    t.confining_mpa
+        .iter()
+        .map(|&p| nonnegative(path, "test.confining_mpa", p).map(Stress::from_mpa))
+        .collect()
 }

@@ -1,0 +1,187 @@
+//! The scene names what is built: typed sections, checked once, each error naming the key and
+//! the value; a run builds only the observers its scene names.
+use demae::run::{run_triaxial, RunOptions};
+use demae::scene::{McapColor, Scene};
+use demae::units::Stress;
+
+const SCENE: &str = "specimens/argillaceous-sandstone.toml";
+
+fn text() -> String {
+    std::fs::read_to_string(SCENE).unwrap()
+}
+
+fn parse(t: &str) -> Result<Scene, String> {
+    Scene::from_toml(t, SCENE).map_err(|e| e.to_string())
+}
+
+#[test]
+fn the_shipped_scene_names_ae_sensors_lab_and_its_servo() {
+    let s = parse(&text()).unwrap();
+    let ae = s.ae.expect("[ae]");
+    assert_eq!(ae.crack_speed_fraction, 0.5);
+    assert_eq!(ae.shear_wave_young, 21.34e9);
+    let sn = s.sensors.expect("[sensors]");
+    assert!(sn.array.ends_with("paper-six.toml") && sn.array.exists());
+    assert_eq!(sn.vp, None);
+    assert_eq!(sn.pick_sigma, 0.2e-6);
+    assert_eq!(s.servo, demae::scene::ServoSettings::default());
+    assert_eq!(s.confining, vec![Stress::from_mpa(2.0)]);
+    assert_eq!(s.membrane_contact_modulus, 1.0e9);
+    assert!(s.output.mcap.is_none() && s.output.plots);
+    // Table 1 means at 2 MPa, by hand: q (20.97 + 21.02 + 20.14)/3 = 20.71, E (20.64 + 19.87 +
+    // 20.24)/3 = 20.25, ν (0.204 + 0.174 + 0.210)/3 = 0.196
+    let lab = s.lab.expect("[lab]");
+    let m = lab.means_at(Stress::from_mpa(2.0)).unwrap();
+    assert_eq!(m.n, 3);
+    assert!((m.q_peak_mpa - 20.71).abs() < 1e-12);
+    assert!((m.e_gpa - 20.25).abs() < 1e-12);
+    assert!((m.nu - 0.196).abs() < 1e-12);
+    assert!(lab.means_at(Stress::from_mpa(3.0)).is_none());
+}
+
+#[test]
+fn sections_are_optional_and_absent_means_not_built() {
+    let t = text();
+    // the text without one section (from its header line to the next header)
+    let cut = |t: &str, section: &str| {
+        let i = t.find(&format!("\n{section}")).unwrap() + 1;
+        let j = t[i..].find("\n[").map_or(t.len(), |k| i + k + 1);
+        format!("{}{}", &t[..i], &t[j..])
+    };
+    let no_sensors = cut(&t, "[sensors]");
+    let s = parse(&no_sensors).unwrap();
+    assert!(s.sensors.is_none() && s.ae.is_some());
+    let none = cut(&cut(&no_sensors, "[ae]"), "[servo]");
+    let s = parse(&none).unwrap();
+    assert!(s.ae.is_none() && s.sensors.is_none());
+    assert_eq!(s.servo, demae::scene::ServoSettings::default());
+    // sensors without the AE model they locate: refused
+    let e = parse(&cut(&t, "[ae]")).unwrap_err();
+    assert!(e.contains("sensors") && e.contains("[ae]"), "{e}");
+}
+
+#[test]
+fn bad_section_values_name_the_key_and_the_value() {
+    let t = text();
+    for (from, to, key, value) in [
+        ("gain = 0.3", "gain = 2.0", "servo.gain", "2"),
+        (
+            "hold_steps = 200",
+            "hold_steps = 0",
+            "servo.hold_steps",
+            "0",
+        ),
+        (
+            "same_event_rule = \"neighbours\"",
+            "same_event_rule = \"contacts\"",
+            "ae.same_event_rule",
+            "contacts",
+        ),
+        (
+            "crack_speed_fraction = 0.5",
+            "crack_speed_fraction = -1.0",
+            "ae.crack_speed_fraction",
+            "-1",
+        ),
+        (
+            "pick_sigma_us = 0.2",
+            "pick_sigma_us = -0.2",
+            "sensors.pick_sigma_us",
+            "-0.2",
+        ),
+        (
+            "mcap_color = \"displacement\"",
+            "mcap_color = \"red\"",
+            "output.mcap_color",
+            "red",
+        ),
+        (
+            "record_every = 50",
+            "record_every = 0",
+            "output.record_every",
+            "0",
+        ),
+        (
+            "modulus_window = [0.4, 0.6]",
+            "modulus_window = [0.6, 0.4]",
+            "test.modulus_window",
+            "0.6",
+        ),
+        (
+            "membrane_contact_modulus_gpa = 1.0",
+            "membrane_contact_modulus_gpa = 0.0",
+            "cell.membrane_contact_modulus_gpa",
+            "0",
+        ),
+    ] {
+        assert!(t.contains(from), "{from}");
+        let e = parse(&t.replace(from, to)).unwrap_err();
+        assert!(e.contains(key) && e.contains(value), "{key}: {e}");
+    }
+    let e = parse(&t.replace("\"argillaceous-sandstone.lab.csv\"", "\"no-such.csv\"")).unwrap_err();
+    assert!(e.contains("no-such.csv"), "{e}");
+    let e = parse(&t.replace("[servo]", "[servo]\nspeed = 1")).unwrap_err();
+    assert!(e.contains("speed"), "{e}");
+}
+
+#[test]
+fn a_bad_lab_row_names_its_row_and_field() {
+    let dir = std::env::temp_dir().join(format!("demae-lab-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::write(
+        dir.join("lab.csv"),
+        "specimen,sigma3_mpa,q_peak_mpa,e_gpa,nu\nA,0.5,18.0,20.0,0.2\nB,2.0,20.0,20.0,0.7\n",
+    )
+    .unwrap();
+    let t = text().replace(
+        "\"argillaceous-sandstone.lab.csv\"",
+        &format!("\"{}\"", dir.join("lab.csv").display()),
+    );
+    let e = parse(&t).unwrap_err();
+    assert!(
+        e.contains("row 2") && e.contains("nu") && e.contains("0.7"),
+        "{e}"
+    );
+}
+
+/// A small scene (φ24×40 mm, ~250 spheres) without [sensors]: the run has AE results and no
+/// sensor results; without [ae] either, neither. No output folder: nothing is written.
+#[test]
+fn a_run_builds_only_the_observers_its_scene_names() {
+    let t = text()
+        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
+        .replace("height_mm = 100.0", "height_mm = 40.0")
+        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+        .replace("strain_limit = 0.02", "strain_limit = 0.004");
+    let mut scene = parse(&t).unwrap();
+    scene.confining = vec![Stress::ZERO];
+    scene.sensors = None;
+    let opts = RunOptions {
+        threads: Some(2),
+        cache: Some(std::env::temp_dir().join("demae-test-packs")),
+        ..Default::default()
+    };
+    let r = run_triaxial(&scene, &opts).unwrap();
+    let t0 = &r.tests[0];
+    assert!(t0.ae.is_some() && t0.sensors.is_none() && t0.mcap.is_none());
+    assert!(r.table_md.is_none());
+    scene.ae = None;
+    let r2 = run_triaxial(&scene, &opts).unwrap();
+    assert!(r2.tests[0].ae.is_none());
+    // the AE observer reads the engine and never changes it: the mechanics are the same
+    assert_eq!(
+        r2.tests[0].output.summary.peak_deviatoric_mpa,
+        t0.output.summary.peak_deviatoric_mpa
+    );
+    assert_eq!(r2.tests[0].output.cracks.len(), t0.output.cracks.len());
+    // an MCAP file needs a folder to go to
+    scene.output.mcap = Some(demae::scene::McapSettings {
+        all_particles: false,
+        color: McapColor::Displacement,
+    });
+    let e = run_triaxial(&scene, &opts)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(e.contains("MCAP") && e.contains("folder"), "{e}");
+}
