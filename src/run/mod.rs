@@ -32,6 +32,9 @@ use observers::{AeObserver, RunObservers};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
+/// A listener for [`RunEvent`]s.
+pub type EventSink = Arc<dyn Fn(&RunEvent) + Send + Sync>;
+
 /// How to run (what the scene does not say: machine and folders).
 #[derive(Clone, Default)]
 pub struct RunOptions {
@@ -44,7 +47,7 @@ pub struct RunOptions {
     /// (a scene asking for an MCAP file then needs a folder and is refused).
     pub out: Option<PathBuf>,
     /// Called with progress and milestones (the CLI's progress bar and messages).
-    pub on_event: Option<Arc<dyn Fn(&RunEvent) + Send + Sync>>,
+    pub on_event: Option<EventSink>,
 }
 
 /// What a run reports as it goes.
