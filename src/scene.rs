@@ -102,6 +102,9 @@ pub struct BondSection {
     #[serde(default)]
     pub cohesion_std_mpa: f64,
     pub friction_angle_deg: Option<f64>,
+    /// Moment-contribution factor β̄ (PFC's `pb_mcf`), in [0, 1]; 1 = Potyondy & Cundall 2004.
+    #[serde(default = "f_one")]
+    pub moment_factor: f64,
     #[serde(default)]
     pub gap_ratio: f64,
 }
@@ -533,13 +536,14 @@ impl serde::Serialize for crate::engine::ContactModel {
 impl serde::Serialize for crate::engine::BondModel {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
         use serde::ser::SerializeStruct;
-        let mut st = s.serialize_struct("BondModel", 6)?;
+        let mut st = s.serialize_struct("BondModel", 7)?;
         st.serialize_field("modulus_pa", &self.modulus)?;
         st.serialize_field("stiffness_ratio", &self.stiffness_ratio)?;
         st.serialize_field("radius_multiplier", &self.radius_multiplier)?;
         st.serialize_field("tensile_strength_pa", &self.tensile_strength)?;
         st.serialize_field("cohesion_pa", &self.cohesion)?;
         st.serialize_field("friction_angle_rad", &self.friction_angle)?;
+        st.serialize_field("moment_factor", &self.moment_factor)?;
         st.end()
     }
 }
@@ -620,6 +624,13 @@ impl Scene {
             if !(0.0..90.0).contains(&phi) {
                 return Err(bad("bond.friction_angle_deg", phi, "must be in [0, 90)"));
             }
+        }
+        if !(0.0..=1.0).contains(&b.moment_factor) {
+            return Err(bad(
+                "bond.moment_factor",
+                b.moment_factor,
+                "must be in [0, 1]",
+            ));
         }
         let e = &f.engine;
         if !(0.0..1.0).contains(&e.damping) {
@@ -785,6 +796,7 @@ impl Scene {
                     nonneg("bond.cohesion_std_mpa", b.cohesion_std_mpa)? * 1e6,
                 ),
                 friction_angle: b.friction_angle_deg.map(f64::to_radians),
+                moment_factor: b.moment_factor,
             },
             gap_ratio: nonneg("bond.gap_ratio", b.gap_ratio)?,
             damping: e.damping,

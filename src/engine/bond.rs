@@ -12,7 +12,9 @@
 //!
 //! and the stored shear force and bending moment are rotated with the contact frame every step.
 //! The largest stresses at the bond periphery are
-//! σ = F̄n/Ā + |M̄b|·R̄/Ī (tension positive) and τ = |F̄s|/Ā + |M̄t|·R̄/J̄.
+//! σ = F̄n/Ā + β̄·|M̄b|·R̄/Ī (tension positive) and τ = |F̄s|/Ā + β̄·|M̄t|·R̄/J̄, with β̄ ∈ [0, 1] the
+//! moment-contribution factor (PFC's `pb_mcf`; β̄ = 1 is Potyondy & Cundall 2004's form, β̄ = 0
+//! lets the bond fail through its forces only).
 //! The bond breaks in tension when σ ≥ σ_c, else in shear when τ ≥ τ_c, with
 //! τ_c = c̄ − σ̄·tan φ̄ where σ̄ = F̄n/Ā (PFC3D's definition: the average normal stress, compression
 //! raising the shear strength) when a bond friction angle φ̄ is given, else τ_c = c̄.
@@ -35,6 +37,9 @@ pub struct BondModel {
     pub cohesion: (f64, f64),
     /// Bond friction angle φ̄ [rad], or None for τ_c = c̄.
     pub friction_angle: Option<f64>,
+    /// Moment-contribution factor β̄ ∈ [0, 1] (PFC's `pb_mcf`): the weight of the bending and
+    /// twisting moments in the failure stresses. 1.0 = Potyondy & Cundall 2004.
+    pub moment_factor: f64,
 }
 
 /// One parallel bond: its constants and its state.
@@ -58,6 +63,8 @@ pub struct Bond {
     pub cohesion: f64,
     /// tan φ̄ (0 when no friction angle is given).
     pub tan_phi: f64,
+    /// Moment-contribution factor β̄ (from [`BondModel::moment_factor`]).
+    pub moment_factor: f64,
     /// Normal force F̄n [N], tension positive.
     pub fn_: f64,
     /// Shear force on particle j [N], in the contact plane.
@@ -97,6 +104,7 @@ impl Bond {
             sigma_c,
             cohesion,
             tan_phi: model.friction_angle.map_or(0.0, f64::tan),
+            moment_factor: model.moment_factor,
             fn_: 0.0,
             fs: Vec3::zeros(),
             mt: 0.0,
@@ -120,15 +128,16 @@ impl Bond {
     pub fn polar(&self) -> f64 {
         self.j_sec
     }
-    /// Maximum tensile stress σ = F̄n/Ā + |M̄b|R̄/Ī [Pa].
+    /// Maximum tensile stress σ = F̄n/Ā + β̄|M̄b|R̄/Ī [Pa].
     #[inline]
     pub fn sigma(&self) -> f64 {
-        self.fn_ / self.area() + self.mb.norm() * self.radius / self.inertia()
+        self.fn_ / self.area() + self.moment_factor * self.mb.norm() * self.radius / self.inertia()
     }
-    /// Maximum shear stress τ = |F̄s|/Ā + |M̄t|R̄/J̄ [Pa].
+    /// Maximum shear stress τ = |F̄s|/Ā + β̄|M̄t|R̄/J̄ [Pa].
     #[inline]
     pub fn tau(&self) -> f64 {
-        self.fs.norm() / self.area() + self.mt.abs() * self.radius / self.polar()
+        self.fs.norm() / self.area()
+            + self.moment_factor * self.mt.abs() * self.radius / self.polar()
     }
     /// Shear strength τ_c = c̄ − (F̄n/Ā)·tan φ̄ [Pa].
     #[inline]

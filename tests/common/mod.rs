@@ -25,6 +25,7 @@ pub fn bond_model() -> BondModel {
         tensile_strength: (SIGMA_C, 0.0),
         cohesion: (COHESION, 0.0),
         friction_angle: None,
+        moment_factor: 1.0,
     }
 }
 
