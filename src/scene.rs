@@ -935,6 +935,14 @@ fn bond_model(b: &BondSection, path: &str) -> Result<crate::engine::BondModel, S
             ));
         }
     }
+    if !(0.0..=1.0).contains(&b.moment_factor) {
+        return Err(invalid(
+            path,
+            "bond.moment_factor",
+            b.moment_factor,
+            "must be in [0, 1]",
+        ));
+    }
     let pos = |key: &str, v: f64| positive(path, key, v);
     let nonneg = |key: &str, v: f64| nonnegative(path, key, v);
     Ok(crate::engine::BondModel {
