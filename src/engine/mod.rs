@@ -1,7 +1,8 @@
 //! The mechanics: bonded spheres stepped in time. Knows nothing of AE, sensors or files.
 //!
 //! One [`Engine::step`] runs, in order: neighbour-list rebuild when needed → parallel bonds
-//! (with breakage) → linear contacts → walls, damping and central-difference integration.
+//! (with breakage) → linear contacts → walls, damping and central-difference integration →
+//! cracks → wall reactions → energy books → stability check.
 //! Every pass is a rayon parallel loop over independent items that writes only its own outputs;
 //! each particle then gathers its forces in a fixed order from compressed per-particle lists, so
 //! the result is bit-for-bit the same for any number of threads. Reductions (energies, wall
@@ -615,22 +616,35 @@ impl Engine {
     }
 
     fn step_inner(&mut self) -> Result<(), EngineError> {
-        let dt = self.dt;
-        let track = self.config.track_energy;
         std::mem::swap(&mut self.bond_out, &mut self.bond_out_prev);
         std::mem::swap(&mut self.con_out, &mut self.con_out_prev);
-        let p = &self.particles;
-        let mut clock = std::time::Instant::now();
-        let mut lap = |slot: &mut f64| {
-            let now = std::time::Instant::now();
-            *slot += (now - clock).as_secs_f64();
-            clock = now;
-        };
         let mut times = self.times;
+        let mut lap = Lap::start();
+        let breaks = self.stage_bonds();
+        lap.to(&mut times.bonds);
+        self.stage_contacts();
+        lap.to(&mut times.contacts);
+        self.stage_particles();
+        lap.to(&mut times.particles);
+        self.stage_cracks(breaks);
+        self.stage_walls();
+        lap.to(&mut times.cracks_and_walls);
+        if self.config.track_energy {
+            self.stage_energy();
+        }
+        lap.to(&mut times.energy);
+        self.time += self.dt;
+        self.steps += 1;
+        self.times = times;
+        self.stage_stability()
+    }
 
-        // 1. parallel bonds
-        let breaks: usize = self
-            .bonds
+    /// Stage 1: parallel bonds (with breakage); returns how many broke.
+    fn stage_bonds(&mut self) -> usize {
+        let dt = self.dt;
+        let track = self.config.track_energy;
+        let p = &self.particles;
+        self.bonds
             .par_iter_mut()
             .zip(self.bond_out.par_iter_mut())
             .zip(self.bond_flag.par_iter_mut())
@@ -662,7 +676,7 @@ impl Engine {
                     BondEvent::Tensile => 1,
                     BondEvent::Shear => 2,
                 };
-                // a bond that broke now is booked as released (below), not as strain
+                // a bond that broke now is booked as released (stage_cracks), not as strain
                 *en = if track && *flag == 0 {
                     b.stored_energy()
                 } else {
@@ -670,11 +684,15 @@ impl Engine {
                 };
                 (*flag != 0) as usize
             })
-            .sum();
+            .sum()
+    }
 
-        lap(&mut times.bonds);
-        // 2. contacts
+    /// Stage 2: linear sphere–sphere contacts of the neighbour list.
+    fn stage_contacts(&mut self) {
+        let dt = self.dt;
+        let track = self.config.track_energy;
         let cm = self.config.contact;
+        let p = &self.particles;
         self.con_pair
             .par_iter()
             .zip(self.con_state.par_iter_mut())
@@ -698,9 +716,13 @@ impl Engine {
                     if track { Some(en) } else { None },
                 );
             });
+    }
 
-        lap(&mut times.contacts);
-        // 3. gather, walls, damping, integration
+    /// Stage 3: per particle, gather the forces (external forces, bonds, contacts, in that order), the sphere–wall contacts, damping and central-difference integration.
+    fn stage_particles(&mut self) {
+        let dt = self.dt;
+        let track = self.config.track_energy;
+        let cm = self.config.contact;
         let alpha = self.config.damping;
         let nw = self.walls.len();
         let walls = &self.walls;
@@ -732,7 +754,8 @@ impl Engine {
             .with_min_len(MIN_LEN / 4)
             .for_each(|(i, ((((((x, v), w), ps), wst), wf), wen))| {
                 let xi = *x;
-                let mut f = ext_f[i];
+                let ext = ext_f[i];
+                let mut f = ext;
                 let mut t = ext_t[i];
                 for &e in bond_csr.of(i) {
                     let o = &bond_out[(e >> 1) as usize];
@@ -749,43 +772,23 @@ impl Engine {
                 let r = radius[i];
                 let mut w_ext = 0.0;
                 for (k, wall) in walls.iter().enumerate() {
-                    let (gap, n, vw) = wall.probe(&xi, r);
-                    if gap >= 0.0 {
-                        wst[k] = ContactState::default();
+                    let wen = if track { Some(&mut wen[k]) } else { None };
+                    if let Some((fw, point, vw)) =
+                        wall_contact(wall, &mut wst[k], wen, &cm, &xi, r, v, w, dt)
+                    {
+                        wf[k] = fw;
+                        f += fw;
+                        t += (point - xi).cross(&fw);
+                        w_ext += fw.dot(&vw) * dt;
+                    } else {
                         wf[k] = Vec3::zeros();
-                        if track {
-                            wen[k] = ContactEnergy::default();
-                        }
-                        continue;
                     }
-                    let overlap = -gap;
-                    let point = xi - n * (r - 0.5 * overlap);
-                    let vrel = (*v + w.cross(&(point - xi))) - vw;
-                    let spin = 0.5 * w.dot(&n) * dt;
-                    let kn = cm.kn_wall(r);
-                    let ks = kn / cm.stiffness_ratio;
-                    let fw = update_linear(
-                        &mut wst[k],
-                        &n,
-                        overlap,
-                        &vrel,
-                        spin,
-                        kn,
-                        ks,
-                        wall.friction,
-                        dt,
-                        if track { Some(&mut wen[k]) } else { None },
-                    );
-                    wf[k] = fw;
-                    f += fw;
-                    t += (point - xi).cross(&fw);
-                    w_ext += fw.dot(&vw) * dt;
                 }
                 ps.force = f;
                 ps.torque = t;
                 if fixed[i] {
                     // the agent holding the particle does the work that keeps it on course
-                    w_ext -= ((f - ext_f[i]).dot(v) + (t - ext_t[i]).dot(w)) * dt;
+                    w_ext -= ((f - ext).dot(v) + (t - ext_t[i]).dot(w)) * dt;
                     ps.e_damp = 0.0;
                     ps.ke = 0.5 * (mass[i] * v.norm_squared() + inertia[i] * w.norm_squared());
                 } else {
@@ -797,7 +800,7 @@ impl Engine {
                         let vm = (*v + v_new) * 0.5;
                         let wm = (*w + w_new) * 0.5;
                         ps.e_damp = -(fd.dot(&vm) + td.dot(&wm)) * dt;
-                        w_ext += (ext_f[i].dot(&vm) + ext_t[i].dot(&wm)) * dt;
+                        w_ext += (ext.dot(&vm) + ext_t[i].dot(&wm)) * dt;
                         ps.ke =
                             0.5 * (mass[i] * vm.norm_squared() + inertia[i] * wm.norm_squared());
                     }
@@ -808,43 +811,49 @@ impl Engine {
                 ps.w_ext = w_ext;
                 ps.disp = (*x - ref_pos[i]).norm() + (r - ref_rad[i]).max(0.0);
             });
+    }
 
-        lap(&mut times.particles);
-        // 4. cracks, in bond order
+    /// Stage 4: the cracks of this step, in bond order.
+    fn stage_cracks(&mut self, breaks: usize) {
         self.cracks.clear();
-        if breaks > 0 {
-            let time = self.time + dt;
-            for (k, &flag) in self.bond_flag.iter().enumerate() {
-                if flag == 0 {
-                    continue;
-                }
-                let b = &self.bonds[k];
-                let o = &self.bond_out[k];
-                let n = b.normal;
-                let kind = if flag == 1 {
-                    CrackKind::Tensile
-                } else {
-                    CrackKind::Shear
-                };
-                if track {
-                    self.energy.released_breakage += b.stored_energy();
-                }
-                self.cracks.push(Crack {
-                    time,
-                    step: self.steps,
-                    position: o.point,
-                    normal: n,
-                    bond_radius: b.radius,
-                    kind,
-                    particles: [b.i, b.j],
-                    bond: k as u32,
-                    force: n * (-b.fn_) + b.fs,
-                    moment: n * b.mt + b.mb,
-                });
-            }
+        if breaks == 0 {
+            return;
         }
+        let track = self.config.track_energy;
+        let time = self.time + self.dt;
+        for (k, &flag) in self.bond_flag.iter().enumerate() {
+            if flag == 0 {
+                continue;
+            }
+            let b = &self.bonds[k];
+            let o = &self.bond_out[k];
+            let n = b.normal;
+            let kind = if flag == 1 {
+                CrackKind::Tensile
+            } else {
+                CrackKind::Shear
+            };
+            if track {
+                self.energy.released_breakage += b.stored_energy();
+            }
+            self.cracks.push(Crack {
+                time,
+                step: self.steps,
+                position: o.point,
+                normal: n,
+                bond_radius: b.radius,
+                kind,
+                particles: [b.i, b.j],
+                bond: k as u32,
+                force: n * (-b.fn_) + b.fs,
+                moment: n * b.mt + b.mb,
+            });
+        }
+    }
 
-        // 5. walls: reactions and motion
+    /// Stage 5: the walls' reactions (deterministic sums) and motion.
+    fn stage_walls(&mut self) {
+        let nw = self.walls.len();
         for k in 0..nw {
             let shape = self.walls[k].shape;
             let pos = &self.particles.pos;
@@ -868,30 +877,28 @@ impl Engine {
             wall.force = Vec3::new(fx, fy, fz);
             wall.radial_force = radial;
             wall.contacts = count as usize;
-            wall.advance(dt);
+            wall.advance(self.dt);
         }
+    }
 
-        lap(&mut times.cracks_and_walls);
-        // 6. energy books
-        if track {
-            let s = &mut self.scratch;
-            let [ke, damp, work] = det_sums(s, &self.pstep, |_, q| [q.ke, q.e_damp, q.w_ext]);
-            let [bonds] = det_sums(s, &self.bond_energy, |_, &x| [x]);
-            let [cs, cf] = det_sums(s, &self.con_energy, |_, c| [c.strain, c.friction]);
-            let [ws, wfr] = det_sums(s, &self.wall_energy, |_, c| [c.strain, c.friction]);
-            let e = &mut self.energy;
-            e.kinetic = ke;
-            e.dissipated_damping += damp;
-            e.work_external += work;
-            e.strain_bonds = bonds;
-            e.strain_contacts = cs + ws;
-            e.dissipated_friction += cf + wfr;
-        }
-        lap(&mut times.energy);
-        self.times = times;
-        // 7. time, stability, rebuild check
-        self.time += dt;
-        self.steps += 1;
+    /// Stage 6: the energy books (deterministic sums).
+    fn stage_energy(&mut self) {
+        let s = &mut self.scratch;
+        let [ke, damp, work] = det_sums(s, &self.pstep, |_, q| [q.ke, q.e_damp, q.w_ext]);
+        let [bonds] = det_sums(s, &self.bond_energy, |_, &x| [x]);
+        let [cs, cf] = det_sums(s, &self.con_energy, |_, c| [c.strain, c.friction]);
+        let [ws, wfr] = det_sums(s, &self.wall_energy, |_, c| [c.strain, c.friction]);
+        let e = &mut self.energy;
+        e.kinetic = ke;
+        e.dissipated_damping += damp;
+        e.work_external += work;
+        e.strain_bonds = bonds;
+        e.strain_contacts = cs + ws;
+        e.dissipated_friction += cf + wfr;
+    }
+
+    /// Stage 7: stability (a non-finite position is an error) and the rebuild criterion.
+    fn stage_stability(&mut self) -> Result<(), EngineError> {
         let maxdisp = self
             .pstep
             .par_iter()
@@ -914,6 +921,54 @@ impl Engine {
         }
         Ok(())
     }
+}
+
+/// Wall-time laps of the step's stages.
+struct Lap(std::time::Instant);
+impl Lap {
+    fn start() -> Self {
+        Lap(std::time::Instant::now())
+    }
+    /// Add the time since the last lap to `slot`.
+    fn to(&mut self, slot: &mut f64) {
+        let now = std::time::Instant::now();
+        *slot += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
+}
+
+/// A sphere (centre x, radius r, velocity v, spin w) against a wall: updates the contact state
+/// (and its energy) and returns the force on the sphere, the contact point and the wall's velocity
+/// there, or None (state reset) if they do not touch.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn wall_contact(
+    wall: &Wall,
+    st: &mut ContactState,
+    en: Option<&mut ContactEnergy>,
+    cm: &ContactModel,
+    x: &Vec3,
+    r: f64,
+    v: &Vec3,
+    w: &Vec3,
+    dt: f64,
+) -> Option<(Vec3, Vec3, Vec3)> {
+    let (gap, n, vw) = wall.probe(x, r);
+    if gap >= 0.0 {
+        *st = ContactState::default();
+        if let Some(en) = en {
+            *en = ContactEnergy::default();
+        }
+        return None;
+    }
+    let overlap = -gap;
+    let point = x - n * (r - 0.5 * overlap);
+    let vrel = (v + w.cross(&(point - x))) - vw;
+    let spin = 0.5 * w.dot(&n) * dt;
+    let kn = cm.kn_wall(r);
+    let ks = kn / cm.stiffness_ratio;
+    let fw = update_linear(st, &n, overlap, &vrel, spin, kn, ks, wall.friction, dt, en);
+    Some((fw, point, vw))
 }
 
 /// PFC's local non-viscous damping: Fd_k = −α·|F_k|·sign(v_k) per component.
