@@ -138,6 +138,7 @@ pub fn run(
                 particles: p1.particles - p0.particles,
                 cracks_and_walls: p1.cracks_and_walls - p0.cracks_and_walls,
                 energy: p1.energy - p0.energy,
+                boundaries: p1.boundaries - p0.boundaries,
             }
         },
         checksum: e.particles.pos.iter().map(|x| x.x + x.y + x.z).sum(),

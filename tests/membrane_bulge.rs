@@ -1,8 +1,16 @@
 //! The membrane deforms with the specimen: spheres pushed out into a barrel (bulging) carry the
 //! membrane with them, ring by ring.
 
+use demae::engine::membrane::{Membrane, MembraneSpec};
 use demae::engine::{Particles, Vec3};
-use demae::procedure::membrane::{Membrane, MembraneSpec};
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 /// SplitMix64 in [0, 1).
 fn rnd(state: &mut u64) -> f64 {
@@ -76,7 +84,7 @@ fn membrane_follows_a_bulging_specimen() {
         for f in parts.ext_force.iter_mut() {
             *f = Vec3::zeros();
         }
-        m.step(&mut parts, 1e-7, 0.0, h);
+        step_alone(&mut m, &mut parts, 1e-7, 0.0, h);
     }
     let (n, rings) = m.grid_size();
     let z_of = |j: usize| m.vertices()[j * n].z;
@@ -133,7 +141,7 @@ fn membrane_follows_a_shear_offset() {
         for f in parts.ext_force.iter_mut() {
             *f = Vec3::zeros();
         }
-        m.step(&mut parts, 1e-7, 0.0, h);
+        step_alone(&mut m, &mut parts, 1e-7, 0.0, h);
     }
     let (n, rings) = m.grid_size();
     // the centre of ring j in x: the mean x of its nodes within 20° of +x and of −x, averaged.

@@ -1,8 +1,16 @@
 //! The membrane pressed on a rigid bundle of spheres: the confining stress transmitted through the
 //! contacts matches the applied pressure within 2 % once equilibrated (the figure).
 
+use demae::engine::membrane::{Membrane, MembraneSpec};
 use demae::engine::{Particles, Vec3};
-use demae::procedure::membrane::{Membrane, MembraneSpec};
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 /// SplitMix64 in [0, 1).
 fn rnd(state: &mut u64) -> f64 {
@@ -65,7 +73,7 @@ fn transmitted_after(p_conf: f64) -> (f64, f64, f64, usize) {
         for f in parts.ext_force.iter_mut() {
             *f = Vec3::zeros();
         }
-        m.step(&mut parts, 1e-7, 0.0, h);
+        step_alone(&mut m, &mut parts, 1e-7, 0.0, h);
         hist.push(m.transmitted_stress());
     }
     let mean = |w: &[f64]| w.iter().sum::<f64>() / w.len() as f64;
@@ -110,7 +118,7 @@ fn deterministic_with_contacts() {
             for f in parts.ext_force.iter_mut() {
                 *f = Vec3::zeros();
             }
-            m.step(&mut parts, 1e-7, 0.0, 0.02);
+            step_alone(&mut m, &mut parts, 1e-7, 0.0, 0.02);
         }
         (
             m.vertices().to_vec(),

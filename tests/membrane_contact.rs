@@ -1,12 +1,20 @@
 //! The hand-written sphere–triangle contact against parry3d's `query::contact` (the oracle), on
 //! random cases; and the contact seen through the membrane: one contact per shared feature.
 
+use demae::engine::membrane::{sphere_triangle_contact, Membrane, MembraneSpec, TriFeature};
 use demae::engine::{Particles, Vec3};
-use demae::procedure::membrane::{sphere_triangle_contact, Membrane, MembraneSpec, TriFeature};
 use parry3d_f64::math::{Pose, Vector};
 use parry3d_f64::query;
 use parry3d_f64::query::PointQuery;
 use parry3d_f64::shape::{Ball, Triangle};
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 /// SplitMix64: a fixed, dependency-free sequence.
 struct Rng(u64);
@@ -114,7 +122,7 @@ fn one_contact_per_touch_at_vertex_edge_and_face() {
         let inward = Vec3::new(-target.x / rho, -target.y / rho, 0.0);
         let mut p = Particles::new();
         p.add_sphere(target + inward * (r - delta), r, 2650.0);
-        m.step(&mut p, 1e-7, 0.0, 0.02);
+        step_alone(&mut m, &mut p, 1e-7, 0.0, 0.02);
         let k = std::f64::consts::PI * r * spec.contact_modulus;
         assert_eq!(m.contacts(), 1, "{what}");
         let f = p.ext_force[0].norm();

@@ -2,9 +2,17 @@
 //! (12,000 spheres in all). A timing, not a check: run it in release, on an idle machine:
 //! `cargo test --release --test membrane_cost -- --ignored --nocapture`.
 
+use demae::engine::membrane::{Membrane, MembraneSpec};
 use demae::engine::{Particles, Vec3};
-use demae::procedure::membrane::{Membrane, MembraneSpec};
 use std::time::Instant;
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 fn rnd(state: &mut u64) -> f64 {
     *state = state.wrapping_add(0x9E37_79B9_7F4A_7C15);
@@ -70,7 +78,7 @@ fn cost_per_step_phi50x100() {
     let mut m = Membrane::new(&spec, 0.0, h).unwrap();
     let dt = 1e-7;
     for _ in 0..3000 {
-        m.step(&mut parts, dt, 0.0, h);
+        step_alone(&mut m, &mut parts, dt, 0.0, h);
     }
     let (n, rings) = m.grid_size();
     let steps = 3000;
@@ -78,7 +86,7 @@ fn cost_per_step_phi50x100() {
     let tm0 = m.times();
     let t = Instant::now();
     for _ in 0..steps {
-        m.step(&mut parts, dt, 0.0, h);
+        step_alone(&mut m, &mut parts, dt, 0.0, h);
     }
     let per = t.elapsed().as_secs_f64() / steps as f64;
     let rebuilt = m.rebuilds() - rb0;
@@ -93,7 +101,7 @@ fn cost_per_step_phi50x100() {
     let t = Instant::now();
     for _ in 0..200 {
         m.invalidate_candidates();
-        m.step(&mut parts, dt, 0.0, h);
+        step_alone(&mut m, &mut parts, dt, 0.0, h);
     }
     let with_rebuild = t.elapsed().as_secs_f64() / 200.0;
     println!(

@@ -1,7 +1,15 @@
 //! The end rings follow the platens when they move.
 
+use demae::engine::membrane::{EndRings, Membrane, MembraneSpec};
 use demae::engine::Particles;
-use demae::procedure::membrane::{EndRings, Membrane, MembraneSpec};
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 fn spec(ends: EndRings) -> MembraneSpec {
     MembraneSpec {
@@ -28,7 +36,7 @@ fn run(ends: EndRings) -> (Membrane, Vec<demae::engine::Vec3>) {
     for k in 0..60_000 {
         let s = (k as f64 / 2000.0).min(1.0);
         let (zb, zt) = (-1e-3 * s, 0.03 + 2e-3 * s);
-        m.step(&mut parts, 1e-6, zb, zt);
+        step_alone(&mut m, &mut parts, 1e-6, zb, zt);
         let v = m.vertices();
         // exact: the end rings are placed at the platens' z every step
         for i in 0..n {

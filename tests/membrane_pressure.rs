@@ -5,8 +5,16 @@
 //! the axial stress ν·σ_θ is carried by the platens). For the membrane's Saint-Venant–Kirchhoff law
 //! with the pressure on the current geometry the exact stretch is λ = √(1 + 2·ε_θ).
 
+use demae::engine::membrane::{Membrane, MembraneSpec};
 use demae::engine::Particles;
-use demae::procedure::membrane::{Membrane, MembraneSpec};
+
+/// One membrane step without an engine; its forces on the spheres go into `p.ext_force`.
+fn step_alone(m: &mut Membrane, p: &mut Particles, dt: f64, zb: f64, zt: f64) {
+    let mut f = std::mem::take(&mut p.ext_force);
+    f.iter_mut().for_each(|x| *x = demae::engine::Vec3::zeros());
+    m.step_with(p, dt, zb, zt, &mut f);
+    p.ext_force = f;
+}
 
 fn spec(p: f64) -> MembraneSpec {
     MembraneSpec {
@@ -23,7 +31,7 @@ fn settle(m: &mut Membrane, zb: f64, zt: f64) -> f64 {
     let mut parts = Particles::new();
     let mut last = m.mean_radius();
     for k in 1..=200_000 {
-        m.step(&mut parts, 1e-6, zb, zt);
+        step_alone(m, &mut parts, 1e-6, zb, zt);
         if k % 200 == 0 {
             let r = m.mean_radius();
             if ((r - last) / r).abs() < 1e-9 {
@@ -85,7 +93,7 @@ fn deterministic() {
         let mut m = Membrane::new(&spec(-50.0), 0.0, 0.02).unwrap();
         let mut parts = Particles::new();
         for _ in 0..500 {
-            m.step(&mut parts, 1e-6, 0.0, 0.02);
+            step_alone(&mut m, &mut parts, 1e-6, 0.0, 0.02);
         }
         m.vertices().to_vec()
     };

@@ -1,6 +1,6 @@
 //! Bad settings are refused with an error that names the field and the value.
 
-use demae::procedure::membrane::{Membrane, MembraneSpec};
+use demae::engine::membrane::{Membrane, MembraneSpec};
 
 #[test]
 fn bad_values_name_field_and_value() {

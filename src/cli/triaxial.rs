@@ -1,8 +1,9 @@
 //! `demae triaxial`: the paper's test from a scene file, one or several confining pressures.
 
 use crate::ae::{stats, AeConfig, AeMonitor, ShearWaveSpeed};
+use crate::engine::membrane::{Membrane, MembraneSpec};
 use crate::output::results::{cracks_csv, plot_stress_strain, stress_strain_csv, write_atomic};
-use crate::procedure::triaxial::{run_test, Confinement, TestOutput, TestSummary};
+use crate::procedure::triaxial::{run_test, TestOutput, TestSummary};
 use crate::scene::Scene;
 use crate::specimen::{bonding::install_bonds, cache::cached_pack};
 use anyhow::{bail, Context};
@@ -69,7 +70,7 @@ impl RunObserver {
     fn mcap_record(
         &mut self,
         e: &crate::engine::Engine,
-        conf: Option<&dyn Confinement>,
+        conf: Option<&Membrane>,
         r: &crate::procedure::triaxial::Record,
     ) -> Result<(), crate::output::McapError> {
         use crate::output::{EventGlyph, LogLevel, TestState};
@@ -109,7 +110,7 @@ impl RunObserver {
                 m.log_particles(t, &pos, &p.radius, &disp, "displacement_m")?;
             }
         }
-        if let Some((v, tri)) = conf.and_then(|c| c.mesh()) {
+        if let Some((v, tri)) = conf.map(|c| (c.vertices(), c.triangles())) {
             if m.membrane_due(t) {
                 let verts: Vec<[f64; 3]> = v.iter().map(|x| [x.x, x.y, x.z]).collect();
                 m.log_membrane(t, &verts, tri)?;
@@ -199,7 +200,7 @@ impl crate::procedure::triaxial::Observer for RunObserver {
     fn on_record(
         &mut self,
         e: &crate::engine::Engine,
-        conf: Option<&dyn Confinement>,
+        conf: Option<&Membrane>,
         r: &crate::procedure::triaxial::Record,
     ) {
         if self.mcap.is_none() {
@@ -280,12 +281,12 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
 
 /// The confinement a test needs: a flexible membrane for σ3 > 0, nothing for unconfined
 /// compression (a run builds only what its scene needs).
-pub fn make_confinement(scene: &Scene, s3: f64) -> anyhow::Result<Option<Box<dyn Confinement>>> {
+pub fn make_confinement(scene: &Scene, s3: f64) -> anyhow::Result<Option<Membrane>> {
     if s3 == 0.0 {
         return Ok(None);
     }
     let mean_d = scene.rmin * (1.0 + scene.ratio);
-    let spec = crate::procedure::membrane::MembraneSpec {
+    let spec = MembraneSpec {
         radius: scene.radius,
         modulus: scene.membrane_modulus,
         thickness: scene.membrane_thickness,
@@ -296,9 +297,10 @@ pub fn make_confinement(scene: &Scene, s3: f64) -> anyhow::Result<Option<Box<dyn
         skin: 0.3 * scene.rmin,
         ..Default::default()
     };
-    let m = crate::procedure::membrane::Membrane::new(&spec, 0.0, scene.height)
-        .map_err(|e| anyhow::anyhow!("membrane: {e}"))?;
-    Ok(Some(Box::new(m)))
+    // its ends follow the platens, walls 0 (bottom) and 1 (top) of run_test
+    let m =
+        Membrane::new(&spec, 0.0, scene.height).map_err(|e| anyhow::anyhow!("membrane: {e}"))?;
+    Ok(Some(m))
 }
 
 #[allow(clippy::too_many_arguments)]

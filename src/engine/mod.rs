@@ -2,20 +2,24 @@
 //!
 //! One [`Engine::step`] runs, in order: neighbour-list rebuild when needed → parallel bonds
 //! (with breakage) → linear contacts → walls, damping and central-difference integration →
-//! cracks → wall reactions → energy books → stability check.
+//! cracks → wall reactions → energy books → stability check → boundaries ([`boundary`]: the
+//! membrane computes the forces of the next step and takes its own step).
 //! Every pass is a rayon parallel loop over independent items that writes only its own outputs;
 //! each particle then gathers its forces in a fixed order from compressed per-particle lists, so
 //! the result is bit-for-bit the same for any number of threads. Reductions (energies, wall
 //! forces) are summed in fixed-size chunks in a fixed order for the same reason.
 
 pub mod bond;
+pub mod boundary;
 pub mod contact;
 pub mod crack;
+pub mod membrane;
 pub mod neighbors;
 pub mod state;
 pub mod wall;
 
 pub use bond::{Bond, BondModel, PairOut};
+pub use boundary::{Boundary, BoundaryId};
 pub use contact::{ContactModel, ContactState};
 pub use crack::{Crack, CrackKind};
 pub use state::Particles;
@@ -132,6 +136,8 @@ pub struct PhaseTimes {
     pub particles: f64,
     pub cracks_and_walls: f64,
     pub energy: f64,
+    /// The boundaries' steps (the membrane).
+    pub boundaries: f64,
 }
 
 /// What the particle pass writes per particle.
@@ -171,6 +177,9 @@ pub struct Engine {
     wall_state: Vec<ContactState>,
     wall_force: Vec<Vec3>,
     wall_energy: Vec<ContactEnergy>,
+    boundaries: Vec<Box<dyn Boundary>>,
+    /// the boundaries' forces on the particles for the next step (zero without boundaries)
+    boundary_force: Vec<Vec3>,
     pstep: Vec<PStep>,
     ref_pos: Vec<Vec3>,
     ref_rad: Vec<f64>,
@@ -256,6 +265,8 @@ impl Engine {
             wall_state: vec![ContactState::default(); n * nw.max(1)],
             wall_force: vec![Vec3::zeros(); n * nw.max(1)],
             wall_energy: vec![ContactEnergy::default(); n * nw.max(1)],
+            boundaries: Vec::new(),
+            boundary_force: vec![Vec3::zeros(); n],
             pstep: vec![PStep::default(); n],
             ref_pos: Vec::new(),
             ref_rad: Vec::new(),
@@ -275,6 +286,51 @@ impl Engine {
         e.rebuild()?;
         // initial strain energy of pre-loaded bonds counts in the books from the start
         Ok(e)
+    }
+
+    /// Add a boundary (the membrane) that the engine steps from now on, after every step
+    /// ([`boundary`]). It is stepped once now, with the current timestep, for the forces of the
+    /// next step; then the timestep is recomputed with its stiffness bound. A fixed timestep above
+    /// the new critical one is refused, and the boundary is not added.
+    pub fn add_boundary(&mut self, b: Box<dyn Boundary>) -> Result<BoundaryId, EngineError> {
+        let id = BoundaryId(self.boundaries.len());
+        let saved = self.boundary_force.clone();
+        self.boundaries.push(b);
+        let pool = self.pool.clone();
+        pool.install(|| {
+            let b = self.boundaries.last_mut().expect("just pushed");
+            b.step(
+                &self.particles,
+                &self.walls,
+                self.dt,
+                &mut self.boundary_force,
+            );
+        });
+        if let Err(err) = self.apply_timestep() {
+            self.boundaries.pop();
+            self.boundary_force = saved;
+            self.apply_timestep()?;
+            return Err(err);
+        }
+        Ok(id)
+    }
+
+    /// The boundary `id` as its concrete type (None for another type or an unknown id).
+    pub fn boundary<T: Boundary>(&self, id: BoundaryId) -> Option<&T> {
+        self.boundaries.get(id.0)?.as_any().downcast_ref::<T>()
+    }
+
+    /// The boundary `id`, to change between steps (e.g. the membrane's pressure).
+    pub fn boundary_mut<T: Boundary>(&mut self, id: BoundaryId) -> Option<&mut T> {
+        self.boundaries
+            .get_mut(id.0)?
+            .as_any_mut()
+            .downcast_mut::<T>()
+    }
+
+    /// The boundaries' forces on the particles that the next step applies [N].
+    pub fn boundary_forces(&self) -> &[Vec3] {
+        &self.boundary_force
     }
 
     /// Wall time per pass of the step so far.
@@ -446,7 +502,8 @@ impl Engine {
     /// terms of the two particles it joins: a normal spring k(Δu·n)² ≤ 2k(|ui|² + |uj|²), a
     /// shear spring k|Δus|² with Δus = P(uj − ui) + θj × aj − θi × ai bounded by
     /// 4k(|ui|² + |uj|² + ai²|θi|² + aj²|θj|²), a twisting or bending spring k|Δθ|² ≤ 2k(|θi|² + |θj|²);
-    /// a wall (infinite mass) loses the partner's terms. Summing gives qᵀKq ≤ Σ kt_i|ui|² + kr_i|θi|²,
+    /// a wall (infinite mass) loses the partner's terms; a boundary adds its own bound
+    /// ([`Boundary::stiffness_bound`]). Summing gives qᵀKq ≤ Σ kt_i|ui|² + kr_i|θi|²,
     /// so λmax ≤ max_i max(kt_i/m_i, kr_i/I_i) and dt_crit = 2/√(that bound). Every pair of the
     /// neighbour list counts, touching or not, and every wall within the skin, so the bound holds
     /// until the next rebuild. It is below the true limit (for an axially vibrating pair of equal
@@ -493,6 +550,11 @@ impl Engine {
                         kt += kn + 2.0 * ks;
                         kr += 2.0 * ks * ri * ri;
                     }
+                }
+                for b in &self.boundaries {
+                    let (bt, br) = b.stiffness_bound(i, p, skin);
+                    kt += bt;
+                    kr += br;
                 }
                 (kt / p.mass[i]).max(kr / p.inertia[i])
             })
@@ -635,8 +697,13 @@ impl Engine {
         lap.to(&mut times.energy);
         self.time += self.dt;
         self.steps += 1;
+        let checked = self.stage_stability();
+        if checked.is_ok() {
+            self.stage_boundaries();
+            lap.to(&mut times.boundaries);
+        }
         self.times = times;
-        self.stage_stability()
+        checked
     }
 
     /// Stage 1: parallel bonds (with breakage); returns how many broke.
@@ -718,7 +785,8 @@ impl Engine {
             });
     }
 
-    /// Stage 3: per particle, gather the forces (external forces, bonds, contacts, in that order), the sphere–wall contacts, damping and central-difference integration.
+    /// Stage 3: per particle, gather the forces (external and boundary forces, bonds, contacts, in
+    /// that order), the sphere–wall contacts, damping and central-difference integration.
     fn stage_particles(&mut self) {
         let dt = self.dt;
         let track = self.config.track_energy;
@@ -732,6 +800,7 @@ impl Engine {
         let con_csr = &self.con_csr;
         let ref_pos = &self.ref_pos;
         let ref_rad = &self.ref_rad;
+        let bnd_f = &self.boundary_force;
         let pp = &mut self.particles;
         let (radius, mass, inertia, fixed, ext_f, ext_t) = (
             &pp.radius,
@@ -754,7 +823,8 @@ impl Engine {
             .with_min_len(MIN_LEN / 4)
             .for_each(|(i, ((((((x, v), w), ps), wst), wf), wen))| {
                 let xi = *x;
-                let ext = ext_f[i];
+                // the boundaries' forces count as external forces (work and all)
+                let ext = ext_f[i] + bnd_f[i];
                 let mut f = ext;
                 let mut t = ext_t[i];
                 for &e in bond_csr.of(i) {
@@ -920,6 +990,26 @@ impl Engine {
             self.needs_rebuild = true;
         }
         Ok(())
+    }
+
+    /// Stage 8: the boundaries' forces for the next step, from the positions and walls it starts
+    /// from, and their own step (module [`boundary`]).
+    fn stage_boundaries(&mut self) {
+        if self.boundaries.is_empty() {
+            return;
+        }
+        self.boundary_force
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .for_each(|f| *f = Vec3::zeros());
+        for b in self.boundaries.iter_mut() {
+            b.step(
+                &self.particles,
+                &self.walls,
+                self.dt,
+                &mut self.boundary_force,
+            );
+        }
     }
 }
 

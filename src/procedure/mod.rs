@@ -1,3 +1,3 @@
-//! Lab procedures that drive the engine: the triaxial cell (membrane) and the test itself.
-pub mod membrane;
+//! Lab procedures that drive the engine: the triaxial test (the membrane is an engine boundary,
+//! [`crate::engine::membrane`]).
 pub mod triaxial;

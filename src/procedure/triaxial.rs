@@ -3,36 +3,21 @@
 //! stress has fallen after its peak to a set fraction of it (or a strain limit). Measures what a
 //! rock lab measures.
 
+use crate::engine::membrane::Membrane;
 use crate::engine::{
-    Bond, Crack, CrackKind, Engine, EngineConfig, EngineError, Particles, Timestep, Vec3, Wall,
+    Bond, BoundaryId, Crack, CrackKind, Engine, EngineConfig, EngineError, Particles, Timestep,
+    Vec3, Wall,
 };
 use crate::scene::Scene;
 use serde::Serialize;
 use std::f64::consts::PI;
-
-/// What confines the specimen laterally (a flexible membrane). Stepped by the procedure before
-/// every engine step; adds its forces on the spheres into `particles.ext_force`.
-pub trait Confinement: Send {
-    fn set_pressure(&mut self, p: f64);
-    fn step(&mut self, particles: &mut Particles, dt: f64, z_bottom: f64, z_top: f64);
-    /// Confining stress transmitted to the spheres (from the contact forces) [Pa].
-    fn transmitted_stress(&self) -> f64;
-    /// Volume enclosed between the platens [m³].
-    fn enclosed_volume(&self) -> f64;
-    /// Mean radius [m].
-    fn mean_radius(&self) -> f64;
-    /// The surface mesh (vertices, triangles) for display, if it has one.
-    fn mesh(&self) -> Option<(&[Vec3], &[[u32; 3]])> {
-        None
-    }
-}
 
 /// Watches a test: AE model, loggers. Called after every engine step and at every record.
 pub trait Observer: Send {
     /// After every step (consolidation: strain 0); the step's new cracks are in `e.cracks()`.
     fn on_step(&mut self, _e: &Engine, _axial_strain: f64) {}
     /// At every record of the loading stage.
-    fn on_record(&mut self, _e: &Engine, _confinement: Option<&dyn Confinement>, _r: &Record) {}
+    fn on_record(&mut self, _e: &Engine, _membrane: Option<&Membrane>, _r: &Record) {}
 }
 
 /// An observer that does nothing.
@@ -135,14 +120,15 @@ fn take_cracks(
 /// A callback for progress: (stage, axial strain, q [Pa], tensile, shear, fraction done).
 pub type Progress<'a> = &'a (dyn Fn(&str, f64, f64, usize, usize, f64) + Sync);
 
-/// Run one triaxial (σ3 > 0, with `confinement`) or unconfined (σ3 = 0, none) test.
+/// Run one triaxial (σ3 > 0, with `confinement`, stepped by the engine as a boundary whose
+/// bottom and top walls are the platens 0 and 1) or unconfined (σ3 = 0, none) test.
 #[allow(clippy::too_many_arguments)]
 pub fn run_test(
     scene: &Scene,
     particles: &Particles,
     bonds: &[Bond],
     confining: f64,
-    mut confinement: Option<Box<dyn Confinement>>,
+    confinement: Option<Membrane>,
     threads: Option<usize>,
     progress: Progress,
     observer: &mut dyn Observer,
@@ -164,6 +150,17 @@ pub fn run_test(
     cfg.threads = threads;
     cfg.track_energy = track_energy;
     let mut e = Engine::new(particles.clone(), bonds.to_vec(), walls, cfg)?;
+    // the membrane, at σ3 before the engine steps it a first time (in add_boundary)
+    let mem_id: Option<BoundaryId> = match confinement {
+        Some(mut m) => {
+            m.set_pressure(confining);
+            Some(e.add_boundary(Box::new(m))?)
+        }
+        None => None,
+    };
+    fn membrane_of(e: &Engine, id: Option<BoundaryId>) -> Option<&Membrane> {
+        id.and_then(|id| e.boundary::<Membrane>(id))
+    }
     let nb = bonds.len();
     let rmax = scene.rmin * scene.ratio;
     let kn_wall = scene.contact.kn_wall(0.5 * (scene.rmin + rmax));
@@ -193,22 +190,18 @@ pub fn run_test(
     // Stage 1: consolidation
     let mut steps_consolidation = 0;
     let mut converged = true;
-    if let Some(c) = confinement.as_mut() {
-        c.set_pressure(confining);
-        {
-            let zb = z_of(&e, 0);
-            let zt = z_of(&e, 1);
-            let dt = e.dt();
-            c.step(&mut e.particles, dt, zb, zt);
-        }
+    if let Some(c) = membrane_of(&e, mem_id) {
         let max_steps = 40_000u64;
         let mut ok_for = 0u64;
         let (mut sm_b, mut sm_t, mut sm_c) = (0.0, 0.0, 0.0);
         let mut k = 0u64;
-        let conf = c.as_mut();
         // the membrane keeps wrapping round the surface spheres after the stresses are right:
         // steady also means the enclosed volume changes by less than 1e-5 per 200 steps
-        let mut vol_ref = conf.enclosed_volume();
+        let mut vol_ref = c.enclosed_volume();
+        // the engine steps the membrane at the end of each step, for the next one: after step k it
+        // transmits the stress of step k + 1; the platen stresses are those of step k, so the
+        // membrane's stress of step k is the one it had before
+        let mut sm_c_lag = c.transmitted_stress();
         let mut vol_steady = false;
         let debug = std::env::var_os("DEMAE_DEBUG_CONSOL").is_some();
         let taken = e.run_with(max_steps, |e| {
@@ -219,7 +212,10 @@ pub fn run_test(
             let a = 0.02;
             sm_b += (sb - sm_b) * a;
             sm_t += (st - sm_t) * a;
-            sm_c += (conf.transmitted_stress() - sm_c) * a;
+            let mem = membrane_of(e, mem_id).expect("a membrane");
+            sm_c += (sm_c_lag - sm_c) * a;
+            sm_c_lag = mem.transmitted_stress();
+            let v_now = mem.enclosed_volume();
             // servo: move each platen so that its stress approaches σ3
             let dt = e.dt();
             for (w, s, sign) in [(0usize, sb, 1.0), (1usize, st, -1.0)] {
@@ -228,15 +224,9 @@ pub fn run_test(
                 let v = (gain * (confining - s)).clamp(-0.2, 0.2);
                 e.walls_mut()[w].velocity = Vec3::new(0.0, 0.0, sign * v);
             }
-            let zb = z_of(e, 0);
-            let zt = z_of(e, 1);
-            for f in e.particles.ext_force.iter_mut() {
-                *f = Vec3::zeros();
-            }
-            conf.step(&mut e.particles, dt, zb, zt);
             let tol = 0.01;
             if k.is_multiple_of(200) {
-                let v = conf.enclosed_volume();
+                let v = v_now;
                 vol_steady = ((v - vol_ref) / vol_ref).abs() < 1e-5;
                 if debug && k.is_multiple_of(2000) {
                     eprintln!("consol {k}: bottom {sm_b:.4e} top {sm_t:.4e} membrane {sm_c:.4e} dV/V {:.2e}", (v - vol_ref) / vol_ref);
@@ -277,23 +267,22 @@ pub fn run_test(
     e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
     let h0 = z_of(&e, 1) - z_of(&e, 0);
     let r_surface0 = surface_radius(&e);
-    let r0 = match confinement.as_ref() {
+    let r0 = match membrane_of(&e, mem_id) {
         Some(c) => c.mean_radius(),
         None => surface_radius(&e),
     };
-    let v0 = match confinement.as_ref() {
+    let v0 = match membrane_of(&e, mem_id) {
         Some(c) => c.enclosed_volume(),
         None => PI * r0 * r0 * h0,
     };
     let mut peak = (0.0f64, 0.0f64, 0usize); // q, strain, record index
     let mut stop_reason = String::from("step limit");
-    let mut confining_dev: Option<f64> = confinement.as_ref().map(|_| 0.0);
+    let mut confining_dev: Option<f64> = mem_id.map(|_| 0.0);
     let strain_limit = scene.strain_limit;
     let stop_fraction = scene.stop_fraction;
     let dt = e.dt();
     let max_steps = ((strain_limit * h0 / (2.0 * v)) / dt * 1.2) as u64 + 1000;
     let mut k = 0u64;
-    let mut conf = confinement.as_deref_mut();
     e.run_with(max_steps, |e| {
         k += 1;
         let zb = z_of(e, 0);
@@ -301,19 +290,12 @@ pub fn run_test(
         let strain = (h0 - (zt - zb)) / h0;
         take_cracks(e, strain, &mut cracks, &mut nt, &mut ns);
         observer.on_step(e, strain);
-        if let Some(c) = conf.as_deref_mut() {
-            for f in e.particles.ext_force.iter_mut() {
-                *f = Vec3::zeros();
-            }
-            let dt = e.dt();
-            c.step(&mut e.particles, dt, zb, zt);
-        }
         if !k.is_multiple_of(record_every) {
             return true;
         }
         let (sb, st) = platen_stress(e);
         let s1 = 0.5 * (sb + st);
-        let (s3, radius, vol) = match conf.as_deref() {
+        let (s3, radius, vol) = match membrane_of(e, mem_id) {
             Some(c) => (c.transmitted_stress(), c.mean_radius(), c.enclosed_volume()),
             None => {
                 let r = surface_radius(e);
@@ -344,7 +326,11 @@ pub fn run_test(
             shear_cracks: ns,
             platen_imbalance: imbalance,
         });
-        observer.on_record(e, conf.as_deref(), records.last().expect("just pushed"));
+        observer.on_record(
+            e,
+            membrane_of(e, mem_id),
+            records.last().expect("just pushed"),
+        );
         if let Some(d) = confining_dev.as_mut() {
             *d = d.max((s3 / confining - 1.0).abs() * 100.0);
         }

@@ -40,7 +40,8 @@
 //!   triangle (Ericson, *Real-Time Collision Detection*, §5.1.5), about 8× cheaper than
 //!   `parry3d_f64::query::contact` (crate notes); parry is the oracle in `tests/membrane_contact.rs`.
 //! * **Ends.** The bottom and top rings sit at the platens' z at every step (their z velocity is
-//!   zero); by default they are free radially and tangentially (the membrane slides on lubricated
+//!   zero; the platens are the engine's plane walls [`MembraneSpec::bottom_wall`] and
+//!   [`MembraneSpec::top_wall`]); by default they are free radially and tangentially (the membrane slides on lubricated
 //!   platens, and no pressure is lost to a radial ring reaction), or held at their initial x, y with
 //!   [`EndRings::Fixed`] (a sleeve clamped on end caps of the specimen's diameter). When the platens
 //!   move, all nodes are first mapped affinely in z (`z ← z_b + (z − z_b⁰)·H/H⁰`): the membrane is
@@ -55,33 +56,43 @@
 //!   triangles around the node, pressure follower term). The membrane's inertia is irrelevant in a
 //!   quasi-static test, so any mass that makes it stable is fine.
 //!
-//! Everything runs on one thread in a fixed order (deterministic); the buffers are reused, so a
-//! step does not allocate once the candidate list has reached its size.
+//! * **Parallel contacts.** The candidate spheres' contacts are found in parallel (rayon, one task
+//!   per sphere writing only its own slots of flat buffers sized at the candidate rebuild); the
+//!   reactions are then scattered to the nodes in one serial pass, in sphere order and, for each
+//!   sphere, in the order its contacts were accepted: the floating-point sums are those of a serial
+//!   loop, the same bits for any number of threads. The rest of the step (elasticity, pressure,
+//!   integration) is serial in a fixed order. The buffers are reused, so a step does not allocate
+//!   once the candidate list has reached its size.
 //!
-//! # Use from the procedure
+//! # Use
+//!
+//! The membrane is a [`Boundary`] that the engine steps (module [`super::boundary`]):
 //!
 //! ```ignore
-//! let mut mem = Membrane::new(&MembraneSpec { pressure: 2e6, ..MembraneSpec::default() }, zb, zt)?;
-//! loop {
-//!     engine.particles.ext_force.iter_mut().for_each(|f| *f = Vec3::zeros());
-//!     let (zb, zt) = (bottom_platen_z(&engine), top_platen_z(&engine));
-//!     mem.step(&mut engine.particles, engine.dt(), zb, zt);
-//!     engine.step()?;
-//!     let sigma3 = mem.transmitted_stress();
-//!     let eps_v = 1.0 - mem.enclosed_volume() / v0;
-//! }
+//! let spec = MembraneSpec { pressure: 2e6, bottom_wall: 0, top_wall: 1, ..MembraneSpec::default() };
+//! let id = engine.add_boundary(Box::new(Membrane::new(&spec, zb, zt)?))?;
+//! engine.run_with(n, |e| {
+//!     let m = e.boundary::<Membrane>(id).unwrap();
+//!     let sigma3 = m.transmitted_stress();
+//!     let eps_v = 1.0 - m.enclosed_volume() / v0;
+//!     true
+//! })?;
 //! ```
 //!
+//! Its stiffness bound for the engine's critical timestep ([`Boundary::stiffness_bound`]): a sphere
+//! with n facets within the skin of its surface gets `kt = 2·n·π·R·E_c`, `kr = 0` (see
+//! [`Membrane::stiffness_of`]), so a stiff penalty shortens the engine's timestep instead of making
+//! it unstable. [`Membrane::step_with`] steps it without an engine (tests, tools).
+//!
 //! Notes for the caller:
-//! * `contact_modulus` should not exceed the engine's `ContactModel::modulus`: the engine's
-//!   critical timestep does not know the membrane, and a sphere pressed by the membrane then sees a
-//!   contact no stiffer than a platen contact.
 //! * The contact force has no damping and no friction (a lubricated latex sleeve); the sphere
 //!   velocities are not used.
 //! * A membrane has no bending stiffness: with no pressure and no spheres it wrinkles under any
 //!   compression, as a real one does.
 
-use crate::engine::{Particles, Vec3};
+use super::boundary::Boundary;
+use super::{Particles, Vec3, Wall};
+use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
 use thiserror::Error;
@@ -149,6 +160,11 @@ pub struct MembraneSpec {
     /// shaped specimen towards the ends and the mesh bunches up; a real sleeve is held by friction
     /// and moves with the specimen. `false` lets z move under the forces.
     pub affine_z: bool,
+    /// Index among the engine's walls of the bottom platen (a plane wall), whose z the bottom ring
+    /// follows when the engine steps the membrane.
+    pub bottom_wall: usize,
+    /// Index of the top platen (a plane wall).
+    pub top_wall: usize,
 }
 
 impl Default for MembraneSpec {
@@ -163,8 +179,8 @@ impl Default for MembraneSpec {
     /// * `contact_modulus` 1 GPa: a numerical penalty, not the rubber's stiffness (which would let
     ///   the spheres sink millimetres into the sleeve). With R = 1.33 mm, k = 4.2 MN/m and a contact
     ///   carrying p·(2.7 mm)² = 44 N at 6 MPa overlaps 10 µm (0.8 % of R). Keep it at most the engine's
-    ///   `ContactModel::modulus`, so that a sphere–membrane contact is no stiffer than a sphere–platen
-    ///   contact and the engine's timestep stays stable;
+    ///   `ContactModel::modulus` to keep the engine's timestep: the engine's critical timestep counts
+    ///   the membrane's stiffness bound ([`Membrane::stiffness_of`]);
     /// * `edge_length` 2.67 mm: the mean sphere diameter for radii 1.0–1.67 mm;
     /// * `damping` 0.7: PFC's default local damping, as the engine;
     /// * `skin` 0.4 mm (≈ 0.3·R_min).
@@ -181,6 +197,8 @@ impl Default for MembraneSpec {
             skin: 0.4e-3,
             ends: EndRings::RadiallyFree,
             affine_z: true,
+            bottom_wall: 0,
+            top_wall: 1,
         }
     }
 }
@@ -347,11 +365,30 @@ const SAFETY: f64 = 0.5;
 /// Two contacts of one sphere whose normals are closer than this cosine (25.8°) are one touch.
 const MERGE_COS: f64 = 0.9;
 
-/// One contact kept for the sphere being processed.
+/// One contact found for a candidate sphere.
 #[derive(Debug, Clone, Copy)]
 struct Pending {
     tri: u32,
     c: TriContact,
+}
+
+const NO_PENDING: Pending = Pending {
+    tri: 0,
+    c: TriContact {
+        overlap: 0.0,
+        normal: Vec3::new(0.0, 0.0, 0.0),
+        point: Vec3::new(0.0, 0.0, 0.0),
+        bary: [0.0; 3],
+        feature: TriFeature::Face,
+    },
+};
+
+/// What the parallel contact pass writes per candidate sphere: its accepted contacts (the first
+/// `accepted` of its slots in `pending`) and the sum of their forces on the sphere.
+#[derive(Debug, Clone, Copy, Default)]
+struct SphereOut {
+    accepted: u32,
+    force: Vec3,
 }
 
 /// The flexible membrane. See the module docs for the model.
@@ -387,7 +424,11 @@ pub struct Membrane {
     tri_box: Vec<(Vec3, Vec3)>,
     /// unit outward normals of the triangles in this step
     tri_n: Vec<Vec3>,
+    /// `stride` slots per candidate sphere (its contacts found this step, accepted ones first)
     pending: Vec<Pending>,
+    /// most candidate triangles of one sphere
+    stride: usize,
+    sphere_out: Vec<SphereOut>,
     // last-step outputs
     contacts: usize,
     radial_force: f64,
@@ -485,6 +526,8 @@ impl Membrane {
             tri_box: Vec::new(),
             tri_n: vec![Vec3::zeros(); ntri],
             pending: Vec::new(),
+            stride: 0,
+            sphere_out: Vec::new(),
             contacts: 0,
             radial_force: 0.0,
             lateral_area: 2.0 * PI * r * h,
@@ -518,11 +561,19 @@ impl Membrane {
         k * (dt / (2.0 * SAFETY)).powi(2)
     }
 
-    /// One membrane step, before each engine step: contact forces between the membrane and the
-    /// spheres are **added** into `particles.ext_force` (the caller zeroes it first), their
-    /// reactions go to the nodes with the pressure and the elastic forces, and the nodes take one
-    /// explicit step of `dt`; the end rings follow `z_bottom` and `z_top`.
-    pub fn step(&mut self, particles: &mut Particles, dt: f64, z_bottom: f64, z_top: f64) {
+    /// One membrane step: contact forces between the membrane and the spheres are **added** into
+    /// `force` (one entry per particle), their reactions go to the nodes with the pressure and the
+    /// elastic forces, and the nodes take one explicit step of `dt`; the end rings follow
+    /// `z_bottom` and `z_top`. The engine calls it through [`Boundary::step`] with the platens' z;
+    /// call it directly to step a membrane without an engine.
+    pub fn step_with(
+        &mut self,
+        particles: &Particles,
+        dt: f64,
+        z_bottom: f64,
+        z_top: f64,
+        force: &mut [Vec3],
+    ) {
         self.steps += 1;
         // 1. follow the platens: affine map in z
         if z_bottom != self.z_bottom || z_top != self.z_top {
@@ -553,7 +604,7 @@ impl Membrane {
         self.elastic_and_pressure();
         let t2 = Instant::now();
         // 4. contacts
-        self.contact_forces(particles);
+        self.contact_forces(particles, force);
         let t3 = Instant::now();
         // 5. integrate the nodes
         let m = self.node_mass(dt);
@@ -593,18 +644,21 @@ impl Membrane {
         if p.len() != self.n_particles {
             return true;
         }
+        // maxima: exact, so the same for any split of the work
         let dn = self
             .x
-            .iter()
+            .par_iter()
             .zip(&self.ref_nodes)
+            .with_min_len(1024)
             .map(|(a, b)| (a - b).norm_squared())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         let ds = p
             .pos
-            .iter()
+            .par_iter()
             .zip(&self.ref_spheres)
+            .with_min_len(1024)
             .map(|(a, b)| (a - b).norm_squared())
-            .fold(0.0, f64::max);
+            .reduce(|| 0.0, f64::max);
         dn.sqrt() + ds.sqrt() > self.spec.skin
     }
 
@@ -623,6 +677,7 @@ impl Membrane {
         self.cand_start.push(0);
         self.r_max = p.radius.iter().copied().fold(0.0, f64::max);
         if p.is_empty() {
+            self.size_contact_buffers();
             return;
         }
         let skin = self.spec.skin;
@@ -735,6 +790,22 @@ impl Membrane {
                 self.cand_start.push(self.cand_tri.len() as u32);
             }
         }
+        self.size_contact_buffers();
+    }
+
+    /// Size the contact pass's per-sphere buffers to the candidate list.
+    fn size_contact_buffers(&mut self) {
+        self.stride = self
+            .cand_start
+            .windows(2)
+            .map(|w| (w[1] - w[0]) as usize)
+            .max()
+            .unwrap_or(0);
+        let ns = self.cand_sphere.len();
+        self.pending.clear();
+        self.pending.resize(ns * self.stride, NO_PENDING);
+        self.sphere_out.clear();
+        self.sphere_out.resize(ns, SphereOut::default());
     }
 
     /// CST Saint-Venant–Kirchhoff forces and the pressure on every triangle; also the radially
@@ -782,73 +853,113 @@ impl Membrane {
         self.lateral_area = lat;
     }
 
-    fn contact_forces(&mut self, particles: &mut Particles) {
+    /// Contacts of the candidate spheres: found in parallel, one task per sphere writing only its
+    /// own slots; then the reactions go to the nodes in one serial pass, in sphere order and in the
+    /// order each sphere's contacts were accepted (the sums of a serial loop, bit for bit).
+    fn contact_forces(&mut self, particles: &Particles, force: &mut [Vec3]) {
         let e_c = self.spec.contact_modulus;
+        let stride = self.stride.max(1);
+        let (tris, x, tri_n) = (&self.tris, &self.x, &self.tri_n);
+        let (cand_sphere, cand_start, cand_tri) =
+            (&self.cand_sphere, &self.cand_start, &self.cand_tri);
+        self.pending
+            .par_chunks_mut(stride)
+            .zip(self.sphere_out.par_iter_mut())
+            .enumerate()
+            .with_min_len(32)
+            .for_each(|(ci, (slots, out))| {
+                let s = cand_sphere[ci] as usize;
+                let (a0, a1) = (cand_start[ci] as usize, cand_start[ci + 1] as usize);
+                *out = sphere_contacts(
+                    &particles.pos[s],
+                    particles.radius[s],
+                    e_c,
+                    &cand_tri[a0..a1],
+                    tris,
+                    x,
+                    tri_n,
+                    slots,
+                );
+            });
         let mut count = 0usize;
         let mut radial = 0.0;
         for (ci, &s) in self.cand_sphere.iter().enumerate() {
+            let out = self.sphere_out[ci];
+            if out.accepted == 0 {
+                continue;
+            }
             let s = s as usize;
             let xs = particles.pos[s];
             let r = particles.radius[s];
-            self.pending.clear();
-            let (a0, a1) = (
-                self.cand_start[ci] as usize,
-                self.cand_start[ci + 1] as usize,
-            );
-            for &t in &self.cand_tri[a0..a1] {
-                let tri = self.tris[t as usize];
-                // cheap cull: farther than R from the triangle's plane means no contact
-                let x0 = &self.x[tri[0] as usize];
-                if self.tri_n[t as usize].dot(&(xs - x0)).abs() >= r {
-                    continue;
-                }
-                let Some(c) = sphere_triangle_contact(
-                    &xs,
-                    r,
-                    &self.x[tri[0] as usize],
-                    &self.x[tri[1] as usize],
-                    &self.x[tri[2] as usize],
-                ) else {
-                    continue;
-                };
-                self.pending.push(Pending { tri: t, c });
-            }
-            if self.pending.is_empty() {
-                continue;
-            }
-            // deepest first (ties by triangle index: deterministic); a contact whose normal is
-            // within MERGE_COS of an accepted one is the same touch seen by a neighbouring facet
-            self.pending.sort_unstable_by(|a, b| {
-                b.c.overlap.total_cmp(&a.c.overlap).then(a.tri.cmp(&b.tri))
-            });
-            let mut fsum = Vec3::zeros();
-            let mut n_acc = 0usize;
-            for k in 0..self.pending.len() {
-                let pk = self.pending[k];
-                if self.pending[..n_acc]
-                    .iter()
-                    .any(|q| q.c.normal.dot(&pk.c.normal) > MERGE_COS)
-                {
-                    continue;
-                }
-                self.pending.swap(n_acc, k);
-                n_acc += 1;
+            let base = ci * stride;
+            for pk in &self.pending[base..base + out.accepted as usize] {
                 let fc = pk.c.normal * (PI * r * e_c * pk.c.overlap);
-                fsum += fc;
                 let tri = self.tris[pk.tri as usize];
                 for (n, w) in tri.iter().zip(pk.c.bary) {
                     self.f[*n as usize] -= fc * w;
                 }
                 count += 1;
             }
-            particles.ext_force[s] += fsum;
+            force[s] += out.force;
             let rho = (xs.x * xs.x + xs.y * xs.y).sqrt();
             if rho > 0.0 {
-                radial -= (fsum.x * xs.x + fsum.y * xs.y) / rho;
+                radial -= (out.force.x * xs.x + out.force.y * xs.y) / rho;
             }
         }
         self.contacts = count;
         self.radial_force = radial;
+    }
+
+    /// Upper bound of the translational stiffness [N/m] the membrane presents to sphere `i` until
+    /// the spheres or the membrane have moved by `skin`: `kt = 2·n·k`, with k = π·R·E_c a contact's
+    /// normal stiffness and n the number of facets within `skin` of the sphere's surface now.
+    ///
+    /// * Each accepted contact is one of those n facets, and merging only removes contacts: n
+    ///   counts as if none merged, so it holds for a membrane folded round the sphere as for a
+    ///   sphere over a node (where up to 6 facets are near but only one contact is kept).
+    /// * A contact's energy ½k·δ² has the Hessian k·n̂n̂ᵀ + (k·δ/d)·(I − n̂n̂ᵀ) in the sphere's
+    ///   displacement (d = R − δ the distance to the closest point, the second term for an edge or
+    ///   vertex contact whose normal turns with the sphere): its largest eigenvalue is k while
+    ///   δ ≤ R/2 (δ ≈ 1 % of R at 6 MPa).
+    /// * The nodes are movable, so a contact is a spring between two bodies: k(Δu·n̂)² ≤
+    ///   2k(|u_s|² + |u_node|²), the sphere's share being 2k, as for a sphere–sphere pair in
+    ///   [`super::Engine::critical_timestep`] (the nodes' own stability comes from their mass
+    ///   scaling).
+    /// * Frictionless and through the centre: no torque, kr = 0.
+    ///
+    /// The facets are those of the candidate list (within R + [`MembraneSpec::skin`] at its last
+    /// rebuild), or all of them before the first step. As for the engine's moving walls, a
+    /// membrane moving towards a sphere by more than the skin before the next rebuild can touch a
+    /// sphere that was not counted.
+    pub fn stiffness_of(&self, i: usize, particles: &Particles, skin: f64) -> f64 {
+        let xs = particles.pos[i];
+        let r = particles.radius[i];
+        let reach = (r + skin) * (r + skin);
+        let near = |t: u32| {
+            let tri = self.tris[t as usize];
+            let (q, _, _) = closest_point_on_triangle(
+                &xs,
+                &self.x[tri[0] as usize],
+                &self.x[tri[1] as usize],
+                &self.x[tri[2] as usize],
+            );
+            (xs - q).norm_squared() < reach
+        };
+        let n = if particles.len() == self.n_particles {
+            match self.cand_sphere.binary_search(&(i as u32)) {
+                Ok(ci) => {
+                    let (a0, a1) = (
+                        self.cand_start[ci] as usize,
+                        self.cand_start[ci + 1] as usize,
+                    );
+                    self.cand_tri[a0..a1].iter().filter(|&&t| near(t)).count()
+                }
+                Err(_) => 0,
+            }
+        } else {
+            (0..self.tris.len() as u32).filter(|&t| near(t)).count()
+        };
+        2.0 * n as f64 * PI * r * self.spec.contact_modulus
     }
 
     /// Confining stress transmitted to the spheres in the last step [Pa]: the inward radial
@@ -952,23 +1063,84 @@ fn sign(x: f64) -> f64 {
     }
 }
 
-impl super::triaxial::Confinement for Membrane {
-    fn set_pressure(&mut self, p: f64) {
-        Membrane::set_pressure(self, p)
+/// The contacts of one sphere with its candidate triangles: deepest first (ties by triangle
+/// index: deterministic); a contact whose normal is within MERGE_COS of an accepted one is the
+/// same touch seen by a neighbouring facet. The accepted contacts end up first in `slots`, in the
+/// order they were accepted; returns how many and the sum of their forces on the sphere.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn sphere_contacts(
+    xs: &Vec3,
+    r: f64,
+    e_c: f64,
+    cands: &[u32],
+    tris: &[[u32; 3]],
+    x: &[Vec3],
+    tri_n: &[Vec3],
+    slots: &mut [Pending],
+) -> SphereOut {
+    let mut np = 0;
+    for &t in cands {
+        let tri = tris[t as usize];
+        // cheap cull: farther than R from the triangle's plane means no contact
+        let x0 = &x[tri[0] as usize];
+        if tri_n[t as usize].dot(&(xs - x0)).abs() >= r {
+            continue;
+        }
+        let Some(c) = sphere_triangle_contact(
+            xs,
+            r,
+            &x[tri[0] as usize],
+            &x[tri[1] as usize],
+            &x[tri[2] as usize],
+        ) else {
+            continue;
+        };
+        slots[np] = Pending { tri: t, c };
+        np += 1;
     }
-    fn step(&mut self, particles: &mut Particles, dt: f64, z_bottom: f64, z_top: f64) {
-        Membrane::step(self, particles, dt, z_bottom, z_top)
+    let pending = &mut slots[..np];
+    pending.sort_unstable_by(|a, b| b.c.overlap.total_cmp(&a.c.overlap).then(a.tri.cmp(&b.tri)));
+    let mut fsum = Vec3::zeros();
+    let mut n_acc = 0usize;
+    for k in 0..pending.len() {
+        let pk = pending[k];
+        if pending[..n_acc]
+            .iter()
+            .any(|q| q.c.normal.dot(&pk.c.normal) > MERGE_COS)
+        {
+            continue;
+        }
+        pending.swap(n_acc, k);
+        n_acc += 1;
+        fsum += pk.c.normal * (PI * r * e_c * pk.c.overlap);
     }
-    fn transmitted_stress(&self) -> f64 {
-        Membrane::transmitted_stress(self)
+    SphereOut {
+        accepted: n_acc as u32,
+        force: fsum,
     }
-    fn enclosed_volume(&self) -> f64 {
-        Membrane::enclosed_volume(self)
+}
+
+impl Boundary for Membrane {
+    /// Follows the platens (the plane walls [`MembraneSpec::bottom_wall`] and
+    /// [`MembraneSpec::top_wall`]) and takes one [`Membrane::step_with`].
+    fn step(&mut self, particles: &Particles, walls: &[Wall], dt: f64, force: &mut [Vec3]) {
+        let z = |k: usize| {
+            walls.get(k).and_then(Wall::plane_z).unwrap_or_else(|| {
+                panic!("membrane: wall {k} is not one of the engine's plane walls (its platens)")
+            })
+        };
+        let (zb, zt) = (z(self.spec.bottom_wall), z(self.spec.top_wall));
+        self.step_with(particles, dt, zb, zt, force);
     }
-    fn mean_radius(&self) -> f64 {
-        Membrane::mean_radius(self)
+    /// `(`[`Membrane::stiffness_of`]`, 0)`.
+    fn stiffness_bound(&self, i: usize, particles: &Particles, skin: f64) -> (f64, f64) {
+        (self.stiffness_of(i, particles, skin), 0.0)
     }
-    fn mesh(&self) -> Option<(&[Vec3], &[[u32; 3]])> {
-        Some((self.vertices(), self.triangles()))
+    fn as_any(&self) -> &dyn std::any::Any {
+        self
+    }
+    fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
+        self
     }
 }
