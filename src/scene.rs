@@ -121,6 +121,13 @@ pub struct CellSection {
     pub platen_friction: f64,
     pub membrane_modulus_mpa: f64,
     pub membrane_thickness_mm: f64,
+    /// Sphere–membrane penalty modulus E_c [GPa] (k = π·R·E_c); the engine's timestep counts it.
+    /// Absent: 1.0 (the value the CLI used before it was a key).
+    #[serde(default = "default_membrane_contact_modulus_gpa")]
+    pub membrane_contact_modulus_gpa: f64,
+}
+fn default_membrane_contact_modulus_gpa() -> f64 {
+    1.0
 }
 impl Default for CellSection {
     fn default() -> Self {
@@ -128,6 +135,7 @@ impl Default for CellSection {
             platen_friction: 0.0,
             membrane_modulus_mpa: 1.4,
             membrane_thickness_mm: 0.5,
+            membrane_contact_modulus_gpa: default_membrane_contact_modulus_gpa(),
         }
     }
 }
@@ -176,6 +184,8 @@ pub struct Scene {
     pub platen_friction: f64,
     pub membrane_modulus: f64,
     pub membrane_thickness: f64,
+    /// Sphere–membrane penalty modulus [Pa].
+    pub membrane_contact_modulus: f64,
     pub confining: Vec<f64>,
     pub platen_velocity: f64,
     pub stop_fraction: f64,
@@ -364,6 +374,10 @@ impl Scene {
             membrane_modulus: pos("cell.membrane_modulus_mpa", f.cell.membrane_modulus_mpa)? * 1e6,
             membrane_thickness: pos("cell.membrane_thickness_mm", f.cell.membrane_thickness_mm)?
                 * 1e-3,
+            membrane_contact_modulus: pos(
+                "cell.membrane_contact_modulus_gpa",
+                f.cell.membrane_contact_modulus_gpa,
+            )? * 1e9,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,

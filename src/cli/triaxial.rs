@@ -291,8 +291,8 @@ pub fn make_confinement(scene: &Scene, s3: f64) -> anyhow::Result<Option<Membran
         modulus: scene.membrane_modulus,
         thickness: scene.membrane_thickness,
         pressure: s3,
-        // the sphere–membrane penalty no stiffer than a sphere–platen contact (engine timestep)
-        contact_modulus: scene.contact.modulus.min(1.0e9),
+        // the engine's critical timestep counts this penalty's stiffness
+        contact_modulus: scene.membrane_contact_modulus,
         edge_length: mean_d,
         skin: 0.3 * scene.rmin,
         ..Default::default()

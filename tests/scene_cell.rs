@@ -1,0 +1,26 @@
+//! The `[cell]` key `membrane_contact_modulus_gpa`: read in GPa, 1.0 when absent (the value the
+//! CLI clamped to before), refused unless positive.
+use demae::scene::Scene;
+
+const SPECIMEN: &str = include_str!("../specimens/argillaceous-sandstone.toml");
+
+#[test]
+fn membrane_contact_modulus_is_read_defaulted_and_validated() {
+    let key = "membrane_contact_modulus_gpa = 1.0";
+    assert!(SPECIMEN.contains(key));
+    let s = Scene::from_toml(SPECIMEN, "specimen").unwrap();
+    assert_eq!(s.membrane_contact_modulus, 1.0e9);
+    let s = Scene::from_toml(&SPECIMEN.replace(key, ""), "specimen").unwrap();
+    assert_eq!(s.membrane_contact_modulus, 1.0e9, "absent: the default");
+    let s = Scene::from_toml(
+        &SPECIMEN.replace(key, "membrane_contact_modulus_gpa = 14.4"),
+        "s",
+    )
+    .unwrap();
+    assert_eq!(s.membrane_contact_modulus, 14.4e9);
+    for bad in ["0.0", "-1.0", "nan"] {
+        let text = SPECIMEN.replace(key, &format!("membrane_contact_modulus_gpa = {bad}"));
+        let err = Scene::from_toml(&text, "s").expect_err(bad).to_string();
+        assert!(err.contains("cell.membrane_contact_modulus_gpa"), "{err}");
+    }
+}
