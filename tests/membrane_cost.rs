@@ -68,6 +68,18 @@ fn specimen(rad: f64, h: f64, total: usize) -> (Particles, usize) {
 #[test]
 #[ignore]
 fn cost_per_step_phi50x100() {
+    // inside a thread pool, as the engine steps it (its contact pass is parallel)
+    for threads in [1, 2] {
+        println!("{threads} thread(s):");
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(measure);
+    }
+}
+
+fn measure() {
     let (rad, h) = (0.025, 0.1);
     let (mut parts, outer) = specimen(rad, h, 12_000);
     let spec = MembraneSpec {

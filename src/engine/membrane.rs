@@ -644,21 +644,18 @@ impl Membrane {
         if p.len() != self.n_particles {
             return true;
         }
-        // maxima: exact, so the same for any split of the work
         let dn = self
             .x
-            .par_iter()
+            .iter()
             .zip(&self.ref_nodes)
-            .with_min_len(1024)
             .map(|(a, b)| (a - b).norm_squared())
-            .reduce(|| 0.0, f64::max);
+            .fold(0.0, f64::max);
         let ds = p
             .pos
-            .par_iter()
+            .iter()
             .zip(&self.ref_spheres)
-            .with_min_len(1024)
             .map(|(a, b)| (a - b).norm_squared())
-            .reduce(|| 0.0, f64::max);
+            .fold(0.0, f64::max);
         dn.sqrt() + ds.sqrt() > self.spec.skin
     }
 
