@@ -1,20 +1,25 @@
 //! The mechanics: bonded spheres stepped in time. Knows nothing of AE, sensors or files.
 //!
 //! One [`Engine::step`] runs, in order: neighbour-list rebuild when needed → parallel bonds
-//! (with breakage) → linear contacts → walls, damping and central-difference integration.
+//! (with breakage) → linear contacts → walls, damping and central-difference integration →
+//! cracks → wall reactions → energy books → stability check → boundaries ([`boundary`]: the
+//! membrane computes the forces of the next step and takes its own step).
 //! Every pass is a rayon parallel loop over independent items that writes only its own outputs;
 //! each particle then gathers its forces in a fixed order from compressed per-particle lists, so
 //! the result is bit-for-bit the same for any number of threads. Reductions (energies, wall
 //! forces) are summed in fixed-size chunks in a fixed order for the same reason.
 
 pub mod bond;
+pub mod boundary;
 pub mod contact;
 pub mod crack;
+pub mod membrane;
 pub mod neighbors;
 pub mod state;
 pub mod wall;
 
 pub use bond::{Bond, BondModel, PairOut};
+pub use boundary::{Boundary, BoundaryId};
 pub use contact::{ContactModel, ContactState};
 pub use crack::{Crack, CrackKind};
 pub use state::Particles;
@@ -131,6 +136,8 @@ pub struct PhaseTimes {
     pub particles: f64,
     pub cracks_and_walls: f64,
     pub energy: f64,
+    /// The boundaries' steps (the membrane).
+    pub boundaries: f64,
 }
 
 impl PhaseTimes {
@@ -143,6 +150,7 @@ impl PhaseTimes {
             particles: self.particles - earlier.particles,
             cracks_and_walls: self.cracks_and_walls - earlier.cracks_and_walls,
             energy: self.energy - earlier.energy,
+            boundaries: self.boundaries - earlier.boundaries,
         }
     }
 }
@@ -184,6 +192,9 @@ pub struct Engine {
     wall_state: Vec<ContactState>,
     wall_force: Vec<Vec3>,
     wall_energy: Vec<ContactEnergy>,
+    boundaries: Vec<Box<dyn Boundary>>,
+    /// the boundaries' forces on the particles for the next step (zero without boundaries)
+    boundary_force: Vec<Vec3>,
     pstep: Vec<PStep>,
     ref_pos: Vec<Vec3>,
     ref_rad: Vec<f64>,
@@ -269,6 +280,8 @@ impl Engine {
             wall_state: vec![ContactState::default(); n * nw.max(1)],
             wall_force: vec![Vec3::zeros(); n * nw.max(1)],
             wall_energy: vec![ContactEnergy::default(); n * nw.max(1)],
+            boundaries: Vec::new(),
+            boundary_force: vec![Vec3::zeros(); n],
             pstep: vec![PStep::default(); n],
             ref_pos: Vec::new(),
             ref_rad: Vec::new(),
@@ -288,6 +301,51 @@ impl Engine {
         e.rebuild()?;
         // initial strain energy of pre-loaded bonds counts in the books from the start
         Ok(e)
+    }
+
+    /// Add a boundary (the membrane) that the engine steps from now on, after every step
+    /// ([`boundary`]). It is stepped once now, with the current timestep, for the forces of the
+    /// next step; then the timestep is recomputed with its stiffness bound. A fixed timestep above
+    /// the new critical one is refused, and the boundary is not added.
+    pub fn add_boundary(&mut self, b: Box<dyn Boundary>) -> Result<BoundaryId, EngineError> {
+        let id = BoundaryId(self.boundaries.len());
+        let saved = self.boundary_force.clone();
+        self.boundaries.push(b);
+        let pool = self.pool.clone();
+        pool.install(|| {
+            let b = self.boundaries.last_mut().expect("just pushed");
+            b.step(
+                &self.particles,
+                &self.walls,
+                self.dt,
+                &mut self.boundary_force,
+            );
+        });
+        if let Err(err) = self.apply_timestep() {
+            self.boundaries.pop();
+            self.boundary_force = saved;
+            self.apply_timestep()?;
+            return Err(err);
+        }
+        Ok(id)
+    }
+
+    /// The boundary `id` as its concrete type (None for another type or an unknown id).
+    pub fn boundary<T: Boundary>(&self, id: BoundaryId) -> Option<&T> {
+        self.boundaries.get(id.0)?.as_any().downcast_ref::<T>()
+    }
+
+    /// The boundary `id`, to change between steps (e.g. the membrane's pressure).
+    pub fn boundary_mut<T: Boundary>(&mut self, id: BoundaryId) -> Option<&mut T> {
+        self.boundaries
+            .get_mut(id.0)?
+            .as_any_mut()
+            .downcast_mut::<T>()
+    }
+
+    /// The boundaries' forces on the particles that the next step applies [N].
+    pub fn boundary_forces(&self) -> &[Vec3] {
+        &self.boundary_force
     }
 
     /// Wall time per pass of the step so far.
@@ -459,7 +517,8 @@ impl Engine {
     /// terms of the two particles it joins: a normal spring k(Δu·n)² ≤ 2k(|ui|² + |uj|²), a
     /// shear spring k|Δus|² with Δus = P(uj − ui) + θj × aj − θi × ai bounded by
     /// 4k(|ui|² + |uj|² + ai²|θi|² + aj²|θj|²), a twisting or bending spring k|Δθ|² ≤ 2k(|θi|² + |θj|²);
-    /// a wall (infinite mass) loses the partner's terms. Summing gives qᵀKq ≤ Σ kt_i|ui|² + kr_i|θi|²,
+    /// a wall (infinite mass) loses the partner's terms; a boundary adds its own bound
+    /// ([`Boundary::stiffness_bound`]). Summing gives qᵀKq ≤ Σ kt_i|ui|² + kr_i|θi|²,
     /// so λmax ≤ max_i max(kt_i/m_i, kr_i/I_i) and dt_crit = 2/√(that bound). Every pair of the
     /// neighbour list counts, touching or not, and every wall within the skin, so the bound holds
     /// until the next rebuild. It is below the true limit (for an axially vibrating pair of equal
@@ -506,6 +565,11 @@ impl Engine {
                         kt += kn + 2.0 * ks;
                         kr += 2.0 * ks * ri * ri;
                     }
+                }
+                for b in &self.boundaries {
+                    let (bt, br) = b.stiffness_bound(i, p, skin);
+                    kt += bt;
+                    kr += br;
                 }
                 (kt / p.mass[i]).max(kr / p.inertia[i])
             })
@@ -629,22 +693,40 @@ impl Engine {
     }
 
     fn step_inner(&mut self) -> Result<(), EngineError> {
-        let dt = self.dt;
-        let track = self.config.track_energy;
         std::mem::swap(&mut self.bond_out, &mut self.bond_out_prev);
         std::mem::swap(&mut self.con_out, &mut self.con_out_prev);
-        let p = &self.particles;
-        let mut clock = std::time::Instant::now();
-        let mut lap = |slot: &mut f64| {
-            let now = std::time::Instant::now();
-            *slot += (now - clock).as_secs_f64();
-            clock = now;
-        };
         let mut times = self.times;
+        let mut lap = Lap::start();
+        let breaks = self.stage_bonds();
+        lap.to(&mut times.bonds);
+        self.stage_contacts();
+        lap.to(&mut times.contacts);
+        self.stage_particles();
+        lap.to(&mut times.particles);
+        self.stage_cracks(breaks);
+        self.stage_walls();
+        lap.to(&mut times.cracks_and_walls);
+        if self.config.track_energy {
+            self.stage_energy();
+        }
+        lap.to(&mut times.energy);
+        self.time += self.dt;
+        self.steps += 1;
+        let checked = self.stage_stability();
+        if checked.is_ok() {
+            self.stage_boundaries();
+            lap.to(&mut times.boundaries);
+        }
+        self.times = times;
+        checked
+    }
 
-        // 1. parallel bonds
-        let breaks: usize = self
-            .bonds
+    /// Stage 1: parallel bonds (with breakage); returns how many broke.
+    fn stage_bonds(&mut self) -> usize {
+        let dt = self.dt;
+        let track = self.config.track_energy;
+        let p = &self.particles;
+        self.bonds
             .par_iter_mut()
             .zip(self.bond_out.par_iter_mut())
             .zip(self.bond_flag.par_iter_mut())
@@ -676,7 +758,7 @@ impl Engine {
                     BondEvent::Tensile => 1,
                     BondEvent::Shear => 2,
                 };
-                // a bond that broke now is booked as released (below), not as strain
+                // a bond that broke now is booked as released (stage_cracks), not as strain
                 *en = if track && *flag == 0 {
                     b.stored_energy()
                 } else {
@@ -684,11 +766,15 @@ impl Engine {
                 };
                 (*flag != 0) as usize
             })
-            .sum();
+            .sum()
+    }
 
-        lap(&mut times.bonds);
-        // 2. contacts
+    /// Stage 2: linear sphere–sphere contacts of the neighbour list.
+    fn stage_contacts(&mut self) {
+        let dt = self.dt;
+        let track = self.config.track_energy;
         let cm = self.config.contact;
+        let p = &self.particles;
         self.con_pair
             .par_iter()
             .zip(self.con_state.par_iter_mut())
@@ -712,9 +798,14 @@ impl Engine {
                     if track { Some(en) } else { None },
                 );
             });
+    }
 
-        lap(&mut times.contacts);
-        // 3. gather, walls, damping, integration
+    /// Stage 3: per particle, gather the forces (external and boundary forces, bonds, contacts, in
+    /// that order), the sphere–wall contacts, damping and central-difference integration.
+    fn stage_particles(&mut self) {
+        let dt = self.dt;
+        let track = self.config.track_energy;
+        let cm = self.config.contact;
         let alpha = self.config.damping;
         let nw = self.walls.len();
         let walls = &self.walls;
@@ -724,6 +815,7 @@ impl Engine {
         let con_csr = &self.con_csr;
         let ref_pos = &self.ref_pos;
         let ref_rad = &self.ref_rad;
+        let bnd_f = &self.boundary_force;
         let pp = &mut self.particles;
         let (radius, mass, inertia, fixed, ext_f, ext_t) = (
             &pp.radius,
@@ -746,7 +838,9 @@ impl Engine {
             .with_min_len(MIN_LEN / 4)
             .for_each(|(i, ((((((x, v), w), ps), wst), wf), wen))| {
                 let xi = *x;
-                let mut f = ext_f[i];
+                // the boundaries' forces count as external forces (work and all)
+                let ext = ext_f[i] + bnd_f[i];
+                let mut f = ext;
                 let mut t = ext_t[i];
                 for &e in bond_csr.of(i) {
                     let o = &bond_out[(e >> 1) as usize];
@@ -763,43 +857,23 @@ impl Engine {
                 let r = radius[i];
                 let mut w_ext = 0.0;
                 for (k, wall) in walls.iter().enumerate() {
-                    let (gap, n, vw) = wall.probe(&xi, r);
-                    if gap >= 0.0 {
-                        wst[k] = ContactState::default();
+                    let wen = if track { Some(&mut wen[k]) } else { None };
+                    if let Some((fw, point, vw)) =
+                        wall_contact(wall, &mut wst[k], wen, &cm, &xi, r, v, w, dt)
+                    {
+                        wf[k] = fw;
+                        f += fw;
+                        t += (point - xi).cross(&fw);
+                        w_ext += fw.dot(&vw) * dt;
+                    } else {
                         wf[k] = Vec3::zeros();
-                        if track {
-                            wen[k] = ContactEnergy::default();
-                        }
-                        continue;
                     }
-                    let overlap = -gap;
-                    let point = xi - n * (r - 0.5 * overlap);
-                    let vrel = (*v + w.cross(&(point - xi))) - vw;
-                    let spin = 0.5 * w.dot(&n) * dt;
-                    let kn = cm.kn_wall(r);
-                    let ks = kn / cm.stiffness_ratio;
-                    let fw = update_linear(
-                        &mut wst[k],
-                        &n,
-                        overlap,
-                        &vrel,
-                        spin,
-                        kn,
-                        ks,
-                        wall.friction,
-                        dt,
-                        if track { Some(&mut wen[k]) } else { None },
-                    );
-                    wf[k] = fw;
-                    f += fw;
-                    t += (point - xi).cross(&fw);
-                    w_ext += fw.dot(&vw) * dt;
                 }
                 ps.force = f;
                 ps.torque = t;
                 if fixed[i] {
                     // the agent holding the particle does the work that keeps it on course
-                    w_ext -= ((f - ext_f[i]).dot(v) + (t - ext_t[i]).dot(w)) * dt;
+                    w_ext -= ((f - ext).dot(v) + (t - ext_t[i]).dot(w)) * dt;
                     ps.e_damp = 0.0;
                     ps.ke = 0.5 * (mass[i] * v.norm_squared() + inertia[i] * w.norm_squared());
                 } else {
@@ -811,7 +885,7 @@ impl Engine {
                         let vm = (*v + v_new) * 0.5;
                         let wm = (*w + w_new) * 0.5;
                         ps.e_damp = -(fd.dot(&vm) + td.dot(&wm)) * dt;
-                        w_ext += (ext_f[i].dot(&vm) + ext_t[i].dot(&wm)) * dt;
+                        w_ext += (ext.dot(&vm) + ext_t[i].dot(&wm)) * dt;
                         ps.ke =
                             0.5 * (mass[i] * vm.norm_squared() + inertia[i] * wm.norm_squared());
                     }
@@ -822,43 +896,49 @@ impl Engine {
                 ps.w_ext = w_ext;
                 ps.disp = (*x - ref_pos[i]).norm() + (r - ref_rad[i]).max(0.0);
             });
+    }
 
-        lap(&mut times.particles);
-        // 4. cracks, in bond order
+    /// Stage 4: the cracks of this step, in bond order.
+    fn stage_cracks(&mut self, breaks: usize) {
         self.cracks.clear();
-        if breaks > 0 {
-            let time = self.time + dt;
-            for (k, &flag) in self.bond_flag.iter().enumerate() {
-                if flag == 0 {
-                    continue;
-                }
-                let b = &self.bonds[k];
-                let o = &self.bond_out[k];
-                let n = b.normal;
-                let kind = if flag == 1 {
-                    CrackKind::Tensile
-                } else {
-                    CrackKind::Shear
-                };
-                if track {
-                    self.energy.released_breakage += b.stored_energy();
-                }
-                self.cracks.push(Crack {
-                    time,
-                    step: self.steps,
-                    position: o.point,
-                    normal: n,
-                    bond_radius: b.radius,
-                    kind,
-                    particles: [b.i, b.j],
-                    bond: k as u32,
-                    force: n * (-b.fn_) + b.fs,
-                    moment: n * b.mt + b.mb,
-                });
-            }
+        if breaks == 0 {
+            return;
         }
+        let track = self.config.track_energy;
+        let time = self.time + self.dt;
+        for (k, &flag) in self.bond_flag.iter().enumerate() {
+            if flag == 0 {
+                continue;
+            }
+            let b = &self.bonds[k];
+            let o = &self.bond_out[k];
+            let n = b.normal;
+            let kind = if flag == 1 {
+                CrackKind::Tensile
+            } else {
+                CrackKind::Shear
+            };
+            if track {
+                self.energy.released_breakage += b.stored_energy();
+            }
+            self.cracks.push(Crack {
+                time,
+                step: self.steps,
+                position: o.point,
+                normal: n,
+                bond_radius: b.radius,
+                kind,
+                particles: [b.i, b.j],
+                bond: k as u32,
+                force: n * (-b.fn_) + b.fs,
+                moment: n * b.mt + b.mb,
+            });
+        }
+    }
 
-        // 5. walls: reactions and motion
+    /// Stage 5: the walls' reactions (deterministic sums) and motion.
+    fn stage_walls(&mut self) {
+        let nw = self.walls.len();
         for k in 0..nw {
             let shape = self.walls[k].shape;
             let pos = &self.particles.pos;
@@ -882,30 +962,28 @@ impl Engine {
             wall.force = Vec3::new(fx, fy, fz);
             wall.radial_force = radial;
             wall.contacts = count as usize;
-            wall.advance(dt);
+            wall.advance(self.dt);
         }
+    }
 
-        lap(&mut times.cracks_and_walls);
-        // 6. energy books
-        if track {
-            let s = &mut self.scratch;
-            let [ke, damp, work] = det_sums(s, &self.pstep, |_, q| [q.ke, q.e_damp, q.w_ext]);
-            let [bonds] = det_sums(s, &self.bond_energy, |_, &x| [x]);
-            let [cs, cf] = det_sums(s, &self.con_energy, |_, c| [c.strain, c.friction]);
-            let [ws, wfr] = det_sums(s, &self.wall_energy, |_, c| [c.strain, c.friction]);
-            let e = &mut self.energy;
-            e.kinetic = ke;
-            e.dissipated_damping += damp;
-            e.work_external += work;
-            e.strain_bonds = bonds;
-            e.strain_contacts = cs + ws;
-            e.dissipated_friction += cf + wfr;
-        }
-        lap(&mut times.energy);
-        self.times = times;
-        // 7. time, stability, rebuild check
-        self.time += dt;
-        self.steps += 1;
+    /// Stage 6: the energy books (deterministic sums).
+    fn stage_energy(&mut self) {
+        let s = &mut self.scratch;
+        let [ke, damp, work] = det_sums(s, &self.pstep, |_, q| [q.ke, q.e_damp, q.w_ext]);
+        let [bonds] = det_sums(s, &self.bond_energy, |_, &x| [x]);
+        let [cs, cf] = det_sums(s, &self.con_energy, |_, c| [c.strain, c.friction]);
+        let [ws, wfr] = det_sums(s, &self.wall_energy, |_, c| [c.strain, c.friction]);
+        let e = &mut self.energy;
+        e.kinetic = ke;
+        e.dissipated_damping += damp;
+        e.work_external += work;
+        e.strain_bonds = bonds;
+        e.strain_contacts = cs + ws;
+        e.dissipated_friction += cf + wfr;
+    }
+
+    /// Stage 7: stability (a non-finite position is an error) and the rebuild criterion.
+    fn stage_stability(&mut self) -> Result<(), EngineError> {
         let maxdisp = self
             .pstep
             .par_iter()
@@ -928,6 +1006,74 @@ impl Engine {
         }
         Ok(())
     }
+
+    /// Stage 8: the boundaries' forces for the next step, from the positions and walls it starts
+    /// from, and their own step (module [`boundary`]).
+    fn stage_boundaries(&mut self) {
+        if self.boundaries.is_empty() {
+            return;
+        }
+        self.boundary_force
+            .par_iter_mut()
+            .with_min_len(MIN_LEN)
+            .for_each(|f| *f = Vec3::zeros());
+        for b in self.boundaries.iter_mut() {
+            b.step(
+                &self.particles,
+                &self.walls,
+                self.dt,
+                &mut self.boundary_force,
+            );
+        }
+    }
+}
+
+/// Wall-time laps of the step's stages.
+struct Lap(std::time::Instant);
+impl Lap {
+    fn start() -> Self {
+        Lap(std::time::Instant::now())
+    }
+    /// Add the time since the last lap to `slot`.
+    fn to(&mut self, slot: &mut f64) {
+        let now = std::time::Instant::now();
+        *slot += (now - self.0).as_secs_f64();
+        self.0 = now;
+    }
+}
+
+/// A sphere (centre x, radius r, velocity v, spin w) against a wall: updates the contact state
+/// (and its energy) and returns the force on the sphere, the contact point and the wall's velocity
+/// there, or None (state reset) if they do not touch.
+#[allow(clippy::too_many_arguments)]
+#[inline]
+fn wall_contact(
+    wall: &Wall,
+    st: &mut ContactState,
+    en: Option<&mut ContactEnergy>,
+    cm: &ContactModel,
+    x: &Vec3,
+    r: f64,
+    v: &Vec3,
+    w: &Vec3,
+    dt: f64,
+) -> Option<(Vec3, Vec3, Vec3)> {
+    let (gap, n, vw) = wall.probe(x, r);
+    if gap >= 0.0 {
+        *st = ContactState::default();
+        if let Some(en) = en {
+            *en = ContactEnergy::default();
+        }
+        return None;
+    }
+    let overlap = -gap;
+    let point = x - n * (r - 0.5 * overlap);
+    let vrel = (v + w.cross(&(point - x))) - vw;
+    let spin = 0.5 * w.dot(&n) * dt;
+    let kn = cm.kn_wall(r);
+    let ks = kn / cm.stiffness_ratio;
+    let fw = update_linear(st, &n, overlap, &vrel, spin, kn, ks, wall.friction, dt, en);
+    Some((fw, point, vw))
 }
 
 /// PFC's local non-viscous damping: Fd_k = −α·|F_k|·sign(v_k) per component.

@@ -4,8 +4,9 @@
 use super::{CrackGlyph, EventGlyph, LocatedGlyph, LogLevel, McapError, McapLogger, SensorGlyph};
 use super::{McapOptions, McapSummary, OutputError, ParticleView, TestState};
 use crate::ae::AeEvent;
+use crate::engine::membrane::Membrane;
 use crate::engine::{CrackKind, Engine, Vec3};
-use crate::procedure::triaxial::{Confinement, Record};
+use crate::procedure::triaxial::Record;
 use crate::scene::{McapColor, McapSettings};
 use crate::units::Stress;
 use std::path::{Path, PathBuf};
@@ -96,7 +97,7 @@ impl McapObserver {
     pub fn on_record(
         &mut self,
         e: &Engine,
-        conf: Option<&dyn Confinement>,
+        membrane: Option<&Membrane>,
         r: &Record,
         closed: &[AeEvent],
     ) {
@@ -104,7 +105,7 @@ impl McapObserver {
             return;
         }
         let t = std::time::Instant::now();
-        if let Err(err) = self.record(e, conf, r, closed) {
+        if let Err(err) = self.record(e, membrane, r, closed) {
             self.error = Some(err.to_string());
         }
         self.wall_time_s += t.elapsed().as_secs_f64();
@@ -113,7 +114,7 @@ impl McapObserver {
     fn record(
         &mut self,
         e: &Engine,
-        conf: Option<&dyn Confinement>,
+        membrane: Option<&Membrane>,
         r: &Record,
         closed: &[AeEvent],
     ) -> Result<(), McapError> {
@@ -142,10 +143,10 @@ impl McapObserver {
                 }
             }
         }
-        if let Some((v, tri)) = conf.and_then(|c| c.mesh()) {
+        if let Some(mem) = membrane {
             if m.membrane_due(t) {
-                let verts: Vec<[f64; 3]> = v.iter().map(|x| [x.x, x.y, x.z]).collect();
-                m.log_membrane(t, &verts, tri)?;
+                let verts: Vec<[f64; 3]> = mem.vertices().iter().map(|x| [x.x, x.y, x.z]).collect();
+                m.log_membrane(t, &verts, mem.triangles())?;
             }
         }
         let zb = e.walls()[0].plane_z().unwrap_or(0.0);

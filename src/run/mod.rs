@@ -22,9 +22,10 @@ pub mod observers;
 pub mod sensors;
 
 use crate::ae::{stats, AeCatalogue, AeConfig, AeError, AeMonitor, ShearWaveSpeed};
+use crate::engine::membrane::{Membrane, MembraneSpec};
 use crate::engine::{Bond, EngineError, Particles};
 use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph};
-use crate::procedure::triaxial::{Confinement, TestOutput};
+use crate::procedure::triaxial::TestOutput;
 use crate::scene::Scene;
 use crate::specimen::{bonding::install_bonds, cache::cached_pack, pack::PackReport};
 use crate::units::Stress;
@@ -216,15 +217,12 @@ pub fn build_specimen(scene: &Scene, opts: &RunOptions) -> Result<Specimen, RunE
 
 /// The confinement a test needs: a flexible membrane for σ3 > 0, nothing for unconfined
 /// compression (a run builds only what its scene needs).
-pub fn make_confinement(
-    scene: &Scene,
-    s3: Stress,
-) -> Result<Option<Box<dyn Confinement>>, RunError> {
+pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Option<Membrane>, RunError> {
     if s3.is_zero() {
         return Ok(None);
     }
     let mean_d = scene.rmin * (1.0 + scene.ratio);
-    let spec = crate::procedure::membrane::MembraneSpec {
+    let spec = MembraneSpec {
         radius: scene.radius,
         modulus: scene.membrane_modulus,
         thickness: scene.membrane_thickness,
@@ -234,9 +232,9 @@ pub fn make_confinement(
         skin: 0.3 * scene.rmin,
         ..Default::default()
     };
-    let m = crate::procedure::membrane::Membrane::new(&spec, 0.0, scene.height)
-        .map_err(|e| RunError::Membrane(e.to_string()))?;
-    Ok(Some(Box::new(m)))
+    let m =
+        Membrane::new(&spec, 0.0, scene.height).map_err(|e| RunError::Membrane(e.to_string()))?;
+    Ok(Some(m))
 }
 
 /// One test at confining pressure `s3` on `specimen`, with the scene's observers; the MCAP file

@@ -1,9 +1,10 @@
 //! The observers a run composes: each is built only when the scene names it.
 
 use crate::ae::AeMonitor;
+use crate::engine::membrane::Membrane;
 use crate::engine::Engine;
 use crate::output::McapObserver;
-use crate::procedure::triaxial::{Confinement, Observer, Record};
+use crate::procedure::triaxial::{Observer, Record};
 
 /// The AE model after every step, with the wall time it takes.
 pub struct AeObserver {
@@ -44,13 +45,13 @@ impl Observer for RunObservers {
             m.on_step(e);
         }
     }
-    fn on_record(&mut self, e: &Engine, conf: Option<&dyn Confinement>, r: &Record) {
+    fn on_record(&mut self, e: &Engine, membrane: Option<&Membrane>, r: &Record) {
         if let Some(m) = self.mcap.as_mut() {
             let closed = self
                 .ae
                 .as_ref()
                 .map_or(&[][..], |a| a.monitor.closed_events());
-            m.on_record(e, conf, r, closed);
+            m.on_record(e, membrane, r, closed);
         }
     }
 }
