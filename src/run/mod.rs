@@ -302,7 +302,7 @@ pub fn run_test(
         scene,
         &specimen.particles,
         &specimen.bonds,
-        s3.pa(),
+        s3,
         confinement,
         opts.threads,
         &progress,
