@@ -43,15 +43,15 @@ const R: f64 = 1.0e-3;
 fn one_tensile_break_through_the_real_probe_gives_one_explosive_event() {
     let mut p = Particles::new();
     for k in 0..4 {
-        p.add_sphere(Vec3::new(0.0, 0.0, 2.0 * R * k as f64), R, RHO);
+        p.add_sphere(Vec3::new(0.0, 0.0, 2.0 * R * k as f64), R, T2.rho);
     }
     let model = bond_model();
-    let strong = 1e3 * SIGMA_C;
+    let strong = 1e3 * T2.sigma_c;
     let mut bonds: Vec<Bond> = (0..3)
         .map(|k| Bond::new(k, k + 1, R, R, &model, strong, strong))
         .collect();
     let weak = 1;
-    bonds[weak].sigma_c = SIGMA_C / 10.0;
+    bonds[weak].sigma_c = T2.sigma_c / 10.0;
     p.fixed[0] = true;
     p.fixed[3] = true;
     let v = 1e-3; // m/s: ~1e-6 of the wave speed
@@ -94,7 +94,7 @@ fn one_tensile_break_through_the_real_probe_gives_one_explosive_event() {
     assert_eq!(c.kind, CrackKind::Tensile);
     assert_eq!(c.particles, [1, 2]);
     // the weak bond broke at its strength: F = σ_c/10 · πR² (within one step's increment)
-    let f_expected = SIGMA_C / 10.0 * std::f64::consts::PI * R * R;
+    let f_expected = T2.sigma_c / 10.0 * std::f64::consts::PI * R * R;
     assert!((f_break / f_expected - 1.0).abs() < 1e-3, "F = {f_break}");
 
     let cat = monitor.finish();

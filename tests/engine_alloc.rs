@@ -30,7 +30,7 @@ static GLOBAL: Counting = Counting;
 #[test]
 fn steps_without_rebuild_do_not_allocate() {
     // no jitter: no initial overlaps; small random velocities load bonds and contacts
-    let mut p = jittered_lattice(8, 8, 8, 1e-3, 1.67, RHO, 0.0, 3);
+    let mut p = jittered_lattice(8, 8, 8, 1e-3, 1.67, T2.rho, 0.0, 3);
     for (k, v) in p.vel.iter_mut().enumerate() {
         let s = (k as f64 * 0.7).sin();
         *v = Vec3::new(s, -s, 0.5 * s) * 0.01;

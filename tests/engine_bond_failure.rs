@@ -35,7 +35,7 @@ fn run_to_crack(e: &mut Engine, max: u64) -> (Crack, u64) {
 
 #[test]
 fn pulled_pair_breaks_in_tension_at_sigma_c_times_area() {
-    let (mut p, b) = bonded_pair(R, 0.0, SIGMA_C, 1e3 * COHESION);
+    let (mut p, b) = bonded_pair(R, 0.0, T2.sigma_c, 1e3 * T2.cohesion);
     fix_all(&mut p);
     let v = 0.02;
     p.vel[1] = Vec3::new(v, 0.0, 0.0);
@@ -47,16 +47,16 @@ fn pulled_pair_breaks_in_tension_at_sigma_c_times_area() {
     let inc = bond.kn * a * v * DT;
     assert_eq!(c.kind, CrackKind::Tensile);
     assert!(
-        f >= SIGMA_C * a * (1.0 - 1e-12),
+        f >= T2.sigma_c * a * (1.0 - 1e-12),
         "F = {f}, σc·A = {}",
-        SIGMA_C * a
+        T2.sigma_c * a
     );
     assert!(
-        f - inc < SIGMA_C * a * (1.0 + 1e-12),
+        f - inc < T2.sigma_c * a * (1.0 + 1e-12),
         "broke a step late: F = {f}"
     );
     // the step count agrees with the analytic displacement at failure
-    let expected = (SIGMA_C / (bond.kn * v * DT)).ceil() as u64;
+    let expected = (T2.sigma_c / (bond.kn * v * DT)).ceil() as u64;
     assert!(
         (steps as i64 - expected as i64).abs() <= 1,
         "{steps} vs {expected}"
@@ -76,7 +76,7 @@ fn pulled_pair_breaks_in_tension_at_sigma_c_times_area() {
 
 #[test]
 fn sheared_pair_breaks_in_shear_at_tau_c_times_area() {
-    let (mut p, b) = bonded_pair(R, 0.0, 1e3 * SIGMA_C, COHESION);
+    let (mut p, b) = bonded_pair(R, 0.0, 1e3 * T2.sigma_c, T2.cohesion);
     fix_all(&mut p);
     let v = 0.02;
     p.vel[1] = Vec3::new(0.0, v, 0.0);
@@ -88,9 +88,9 @@ fn sheared_pair_breaks_in_shear_at_tau_c_times_area() {
     // the shear displacement per step is v·dt·cos(tilt) ≤ v·dt
     let inc = bond.ks * a * v * DT;
     assert_eq!(c.kind, CrackKind::Shear);
-    assert!(fs >= COHESION * a * (1.0 - 1e-12), "Fs = {fs}");
+    assert!(fs >= T2.cohesion * a * (1.0 - 1e-12), "Fs = {fs}");
     assert!(
-        fs - inc < COHESION * a * (1.0 + 1e-12),
+        fs - inc < T2.cohesion * a * (1.0 + 1e-12),
         "broke a step late: Fs = {fs}"
     );
     // the shear force opposes the motion of particle 1
@@ -104,10 +104,10 @@ fn compressed_bond_with_friction_angle_has_higher_shear_strength() {
     let mut model = bond_model();
     model.friction_angle = Some(phi);
     let mut p = Particles::new();
-    p.add_sphere(Vec3::zeros(), R, RHO);
-    p.add_sphere(Vec3::new(2.0 * R, 0.0, 0.0), R, RHO);
+    p.add_sphere(Vec3::zeros(), R, T2.rho);
+    p.add_sphere(Vec3::new(2.0 * R, 0.0, 0.0), R, T2.rho);
     fix_all(&mut p);
-    let b = vec![Bond::new(0, 1, R, R, &model, 1e3 * SIGMA_C, COHESION)];
+    let b = vec![Bond::new(0, 1, R, R, &model, 1e3 * T2.sigma_c, T2.cohesion)];
     let mut e = engine_with(p, b);
     // compress by 1 µm (σ̄ = −k̄n·δ = −7.2 MPa), then shear
     let v = 0.02;
@@ -124,21 +124,21 @@ fn compressed_bond_with_friction_angle_has_higher_shear_strength() {
         sigma_n < -6e6,
         "bond should be in compression, σ̄ = {sigma_n}"
     );
-    let tau_c = COHESION - sigma_n * phi.tan();
+    let tau_c = T2.cohesion - sigma_n * phi.tan();
     let fs = (c.force + c.normal * fnn).norm();
     let inc = bond.ks * a * v * DT;
     assert_eq!(c.kind, CrackKind::Shear);
     assert!(fs / a >= tau_c * (1.0 - 1e-12));
     assert!((fs - inc) / a < tau_c * (1.0 + 1e-9));
     assert!(
-        fs / a > 1.4 * COHESION,
+        fs / a > 1.4 * T2.cohesion,
         "the friction angle must raise the strength"
     );
 }
 
 #[test]
 fn twisted_pair_breaks_at_the_torque_of_the_polar_term() {
-    let (mut p, b) = bonded_pair(R, 0.0, 1e3 * SIGMA_C, COHESION);
+    let (mut p, b) = bonded_pair(R, 0.0, 1e3 * T2.sigma_c, T2.cohesion);
     fix_all(&mut p);
     let w = 20.0; // rad/s about the bond axis
     p.angvel[1] = Vec3::new(w, 0.0, 0.0);
@@ -147,7 +147,7 @@ fn twisted_pair_breaks_at_the_torque_of_the_polar_term() {
     let (c, _) = run_to_crack(&mut e, 1_000_000);
     let j = PI * R.powi(4) / 2.0;
     let mt = c.moment.dot(&c.normal).abs();
-    let expected = COHESION * j / R; // τ = |Mt|·R̄/J reaches c̄
+    let expected = T2.cohesion * j / R; // τ = |Mt|·R̄/J reaches c̄
     let inc = bond.ks * j * w * DT;
     assert_eq!(c.kind, CrackKind::Shear);
     assert!(
@@ -162,7 +162,7 @@ fn twisted_pair_breaks_at_the_torque_of_the_polar_term() {
 #[test]
 fn bent_pair_breaks_at_the_moment_of_the_bending_term() {
     // equal and opposite rotations about y: pure bending, no shear at the contact point
-    let (mut p, b) = bonded_pair(R, 0.0, SIGMA_C, 1e3 * COHESION);
+    let (mut p, b) = bonded_pair(R, 0.0, T2.sigma_c, 1e3 * T2.cohesion);
     fix_all(&mut p);
     let w = 10.0;
     p.angvel[0] = Vec3::new(0.0, -w, 0.0);
@@ -172,7 +172,7 @@ fn bent_pair_breaks_at_the_moment_of_the_bending_term() {
     let (c, _) = run_to_crack(&mut e, 1_000_000);
     let i = PI * R.powi(4) / 4.0;
     let mb = (c.moment - c.normal * c.moment.dot(&c.normal)).norm();
-    let expected = SIGMA_C * i / R; // σ = |Mb|·R̄/I reaches σc
+    let expected = T2.sigma_c * i / R; // σ = |Mb|·R̄/I reaches σc
     let inc = bond.kn * i * 2.0 * w * DT;
     assert_eq!(c.kind, CrackKind::Tensile);
     assert!(
@@ -189,10 +189,10 @@ fn bent_pair_breaks_at_the_moment_of_the_bending_term() {
 #[test]
 fn strengths_are_drawn_per_bond_from_the_seed_and_stay_positive() {
     use demae::specimen::{bonding::install_bonds, pack::jittered_lattice};
-    let p = jittered_lattice(6, 6, 6, 1e-3, 1.67, RHO, 0.05, 7);
-    let mut m = bond_model();
-    m.tensile_strength = (14.7e6, 3.6e6);
-    m.cohesion = (9.2e6, 2.4e6);
+    let p = jittered_lattice(6, 6, 6, 1e-3, 1.67, T2.rho, 0.05, 7);
+    // the specimen file's distributions (Table 2: σc 14.7 ± 3.6 MPa, c 9.2 ± 2.4 MPa)
+    let m = T2.scene.bond;
+    let (sc_mean, sc_std) = m.tensile_strength;
     let a = install_bonds(&p, &m, 0.8, 11);
     let b = install_bonds(&p, &m, 0.8, 11);
     let c = install_bonds(&p, &m, 0.8, 12);
@@ -204,7 +204,7 @@ fn strengths_are_drawn_per_bond_from_the_seed_and_stay_positive() {
     let n = a.len() as f64;
     let mean = a.iter().map(|b| b.sigma_c).sum::<f64>() / n;
     assert!(
-        (mean - 14.7e6).abs() < 4.0 * 3.6e6 / n.sqrt(),
+        (mean - sc_mean).abs() < 4.0 * sc_std / n.sqrt(),
         "mean {mean}"
     );
 }

@@ -25,8 +25,8 @@ fn pair(beta: f64, sigma_c: f64, cohesion: f64) -> Engine {
     let mut model = bond_model();
     model.moment_factor = beta;
     let mut p = Particles::new();
-    p.add_sphere(Vec3::zeros(), R, RHO);
-    p.add_sphere(Vec3::new(2.0 * R, 0.0, 0.0), R, RHO);
+    p.add_sphere(Vec3::zeros(), R, T2.rho);
+    p.add_sphere(Vec3::new(2.0 * R, 0.0, 0.0), R, T2.rho);
     p.fixed = vec![true, true];
     let b = vec![Bond::new(0, 1, R, R, &model, sigma_c, cohesion)];
     assert_eq!(b[0].moment_factor, beta);
@@ -46,7 +46,7 @@ fn run_to_crack(e: &mut Engine, max: u64) -> Crack {
 /// Bend at ±w about y until the bond breaks; returns the bending moment at failure and the
 /// per-step increment.
 fn bend_to_failure(beta: f64) -> (f64, f64, CrackKind) {
-    let mut e = pair(beta, SIGMA_C, 1e3 * COHESION);
+    let mut e = pair(beta, T2.sigma_c, 1e3 * T2.cohesion);
     let w = 10.0;
     e.particles.angvel[0] = Vec3::new(0.0, -w, 0.0);
     e.particles.angvel[1] = Vec3::new(0.0, w, 0.0);
@@ -57,7 +57,7 @@ fn bend_to_failure(beta: f64) -> (f64, f64, CrackKind) {
 }
 
 fn twist_to_failure(beta: f64) -> (f64, f64, CrackKind) {
-    let mut e = pair(beta, 1e3 * SIGMA_C, COHESION);
+    let mut e = pair(beta, 1e3 * T2.sigma_c, T2.cohesion);
     let w = 20.0;
     e.particles.angvel[1] = Vec3::new(w, 0.0, 0.0);
     let c = run_to_crack(&mut e, 1_000_000);
@@ -71,7 +71,7 @@ fn half_moment_factor_doubles_the_breaking_bending_moment() {
     let i = PI * R.powi(4) / 4.0;
     for beta in [1.0, 0.5] {
         let (mb, inc, kind) = bend_to_failure(beta);
-        let expected = SIGMA_C * i / (beta * R);
+        let expected = T2.sigma_c * i / (beta * R);
         println!("β̄ = {beta}: M_b at failure {mb:.6e} N·m, expected σc·Ī/(β̄R̄) = {expected:.6e}");
         assert_eq!(kind, CrackKind::Tensile);
         assert!(
@@ -97,7 +97,7 @@ fn half_moment_factor_doubles_the_breaking_twisting_moment() {
     let j = PI * R.powi(4) / 2.0;
     for beta in [1.0, 0.5] {
         let (mt, inc, kind) = twist_to_failure(beta);
-        let expected = COHESION * j / (beta * R);
+        let expected = T2.cohesion * j / (beta * R);
         println!("β̄ = {beta}: M_t at failure {mt:.6e} N·m, expected c̄·J̄/(β̄R̄) = {expected:.6e}");
         assert_eq!(kind, CrackKind::Shear);
         assert!(
@@ -113,12 +113,12 @@ fn half_moment_factor_doubles_the_breaking_twisting_moment() {
 
 #[test]
 fn zero_moment_factor_bend_never_breaks_and_force_failure_is_unchanged() {
-    let mut e = pair(0.0, SIGMA_C, 1e3 * COHESION);
+    let mut e = pair(0.0, T2.sigma_c, 1e3 * T2.cohesion);
     let w = 100.0;
     e.particles.angvel[0] = Vec3::new(0.0, -w, 0.0);
     e.particles.angvel[1] = Vec3::new(0.0, w, 0.0);
     // bend to 10× the β̄ = 1 breaking moment
-    let m_break_1 = SIGMA_C * PI * R.powi(4) / 4.0 / R;
+    let m_break_1 = T2.sigma_c * PI * R.powi(4) / 4.0 / R;
     let inc = e.bonds()[0].kn * e.bonds()[0].inertia() * 2.0 * w * DT;
     let n = (10.0 * m_break_1 / inc).ceil() as u64;
     e.run(n).unwrap();
@@ -139,12 +139,12 @@ fn zero_moment_factor_bend_never_breaks_and_force_failure_is_unchanged() {
     let finc = e.bonds()[0].kn * a * v * DT;
     println!(
         "β̄ = 0: bent to Mb = {mb:.4e} N·m (10× the β̄ = 1 strength), broke at F̄n = {f:.6e} N vs σc·Ā = {:.6e}",
-        SIGMA_C * a
+        T2.sigma_c * a
     );
     assert_eq!(c.kind, CrackKind::Tensile);
-    assert!(f >= SIGMA_C * a * (1.0 - 1e-12), "F = {f}");
+    assert!(f >= T2.sigma_c * a * (1.0 - 1e-12), "F = {f}");
     assert!(
-        f - finc < SIGMA_C * a * (1.0 + 1e-12),
+        f - finc < T2.sigma_c * a * (1.0 + 1e-12),
         "broke a step late: F = {f}"
     );
     assert!(

@@ -44,10 +44,10 @@ const R: f64 = 1.0e-3;
 /// Oscillate with damping `alpha` and `w_dt` = ω·dt for `half_cycles` half cycles; returns the
 /// peak amplitudes |x| and the bond strain energy at each peak step.
 fn peaks(alpha: f64, w_dt: f64, half_cycles: usize) -> (Vec<f64>, Vec<f64>) {
-    let (mut p, b) = bonded_pair(R, 0.1 * R, 1e6 * SIGMA_C, 1e6 * COHESION);
+    let (mut p, b) = bonded_pair(R, 0.1 * R, 1e6 * T2.sigma_c, 1e6 * T2.cohesion);
     p.fixed[0] = true;
     // k = k̄n·Ā = (Ē/2R)·πR² = πRĒ/2 (the literature formula, not the code's)
-    let k = std::f64::consts::PI * R * E_BOND / 2.0;
+    let k = std::f64::consts::PI * R * T2.e_bond / 2.0;
     let m = p.mass[1];
     let omega = (k / m).sqrt();
     let dt = w_dt / omega;

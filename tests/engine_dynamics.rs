@@ -99,8 +99,8 @@ fn bending_and_twisting_vibration_periods_of_a_bonded_pair() {
 #[test]
 fn head_on_collision_conserves_momentum_and_energy() {
     let mut p = Particles::new();
-    p.add_sphere(Vec3::new(0.0, 0.0, 0.0), R, RHO);
-    p.add_sphere(Vec3::new(2.6 * R, 0.0, 0.0), 1.4 * R, RHO);
+    p.add_sphere(Vec3::new(0.0, 0.0, 0.0), R, T2.rho);
+    p.add_sphere(Vec3::new(2.6 * R, 0.0, 0.0), 1.4 * R, T2.rho);
     p.vel[0] = Vec3::new(0.5, 0.0, 0.0);
     p.vel[1] = Vec3::new(-0.3, 0.0, 0.0);
     let m = (p.mass[0], p.mass[1]);
@@ -149,7 +149,7 @@ fn sliding_contact_dissipates_mu_fn_times_slip() {
     let overlap = 1e-6;
     let v = 0.05;
     let mut p = Particles::new();
-    p.add_sphere(Vec3::new(0.0, 0.0, R - overlap), R, RHO);
+    p.add_sphere(Vec3::new(0.0, 0.0, R - overlap), R, T2.rho);
     p.fixed[0] = true;
     p.vel[0] = Vec3::new(v, 0.0, 0.0);
     let wall = Wall::plane(Vec3::zeros(), Vec3::z(), mu);

@@ -46,13 +46,13 @@ struct State {
 /// Returns the states at the `stops` (angles [rad]) and ω·dt.
 fn spin(dt_factor: f64, stops: &[f64]) -> (Vec<State>, f64) {
     let gap = 0.01 * R;
-    let (mut p, mut b) = bonded_pair(R, gap, SIGMA_C, COHESION);
+    let (mut p, mut b) = bonded_pair(R, gap, T2.sigma_c, T2.cohesion);
     let a = R + 0.5 * gap;
     // centre the pair on the origin
     p.pos[0] = Vec3::new(-a, 0.0, 0.0);
     p.pos[1] = Vec3::new(a, 0.0, 0.0);
     let m = p.mass[0];
-    let t = 0.5 * SIGMA_C * PI * R * R;
+    let t = 0.5 * T2.sigma_c * PI * R * R;
     let omega = (t / (m * a)).sqrt();
     b[0].fn_ = t;
     let w = Vec3::new(0.0, 0.0, omega);
@@ -61,7 +61,7 @@ fn spin(dt_factor: f64, stops: &[f64]) -> (Vec<State>, f64) {
         p.angvel[i] = w;
     }
     // ω0 = √(k̄nĀ/m) is the pair's stiffest rate; ω0·dt = 0.02·dt_factor
-    let k = PI * R * E_BOND / 2.0;
+    let k = PI * R * T2.e_bond / 2.0;
     let dt = 0.02 * dt_factor / (k / m).sqrt();
     let mut e = Engine::new(p, b, vec![], config(0.0, Timestep::Fixed(dt))).unwrap();
     let mut out = Vec::new();

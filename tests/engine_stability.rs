@@ -8,7 +8,7 @@ use rand::rngs::Xoshiro256PlusPlus;
 use rand::{RngExt, SeedableRng};
 
 fn bonded_cluster(n: usize, seed: u64) -> (Particles, Vec<Bond>) {
-    let p = jittered_lattice(n, n, n, 1e-3, 1.67, RHO, 0.05, seed);
+    let p = jittered_lattice(n, n, n, 1e-3, 1.67, T2.rho, 0.05, seed);
     let mut m = bond_model();
     m.tensile_strength = (1e12, 0.0);
     m.cohesion = (1e12, 0.0);
@@ -148,7 +148,7 @@ fn timestep_above_critical_is_refused_and_just_below_stays_bounded() {
 
 #[test]
 fn kiddo_verlet_list_matches_brute_force() {
-    let p = jittered_lattice(8, 7, 6, 1e-3, 1.67, RHO, 0.3, 21);
+    let p = jittered_lattice(8, 7, 6, 1e-3, 1.67, T2.rho, 0.3, 21);
     for skin in [0.0, 1e-4, 5e-4] {
         let a = neighbors::candidate_pairs(&p.pos, &p.radius, skin);
         let b = neighbors::brute_force_pairs(&p.pos, &p.radius, skin);
@@ -163,8 +163,8 @@ fn contact_history_survives_neighbour_list_rebuilds() {
     // must keep growing as ks·(travel) as if nothing happened.
     let r = 1e-3;
     let mut p = Particles::new();
-    p.add_sphere(Vec3::zeros(), r, RHO);
-    p.add_sphere(Vec3::new(2.0 * r - 2e-6, 0.0, 0.0), r, RHO);
+    p.add_sphere(Vec3::zeros(), r, T2.rho);
+    p.add_sphere(Vec3::new(2.0 * r - 2e-6, 0.0, 0.0), r, T2.rho);
     p.fixed = vec![true, true];
     let v = 0.01;
     p.vel[1] = Vec3::new(0.0, v, 0.0);

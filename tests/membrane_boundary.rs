@@ -12,7 +12,7 @@ use std::f64::consts::PI;
 /// and the radius of a membrane whose facets overlap the outermost spheres by about 5 µm.
 fn pack() -> (Particles, Vec<Bond>, Vec<Wall>, f64, f64) {
     let (n, nz) = (8, 5);
-    let lat = jittered_lattice(n, n, nz, 1e-3, 1.67, RHO, 0.05, 11);
+    let lat = jittered_lattice(n, n, nz, 1e-3, 1.67, T2.rho, 0.05, 11);
     let spacing = 2.0 * 1.67e-3;
     let c = 0.5 * n as f64 * spacing;
     let rc = c - 0.2 * spacing;
@@ -22,7 +22,7 @@ fn pack() -> (Particles, Vec<Bond>, Vec<Wall>, f64, f64) {
         let x = lat.pos[i] - Vec3::new(c, c, 0.0);
         let rho = x.x.hypot(x.y) + lat.radius[i];
         if rho < rc {
-            p.add_sphere(x, lat.radius[i], RHO);
+            p.add_sphere(x, lat.radius[i], T2.rho);
             rmax = rmax.max(rho);
         }
     }
@@ -171,7 +171,7 @@ fn lone_sphere(e_c: f64) -> (Engine, BoundaryId, f64, usize) {
     let r = 1.3e-3;
     let centre = (a + b + c) / 3.0 - n_out * (r - 2e-6);
     let mut p = Particles::new();
-    p.add_sphere(centre, r, RHO);
+    p.add_sphere(centre, r, T2.rho);
     let skin = 1e-4;
     // the facets within the skin of the sphere's surface, by brute force
     let near = tris
@@ -199,13 +199,13 @@ fn lone_sphere(e_c: f64) -> (Engine, BoundaryId, f64, usize) {
 
 #[test]
 fn critical_timestep_follows_a_stiff_membrane_and_the_run_stays_stable() {
-    let (soft, _, r, n_soft) = lone_sphere(E_PARTICLE);
-    let (mut stiff, id, _, n) = lone_sphere(1000.0 * E_PARTICLE);
+    let (soft, _, r, n_soft) = lone_sphere(T2.e_particle);
+    let (mut stiff, id, _, n) = lone_sphere(1000.0 * T2.e_particle);
     assert_eq!(n, n_soft);
     assert!((1..=6).contains(&n), "{n} facets near the sphere");
     let mass = stiff.particles.mass[0];
     // the bound: kt = 2·n·π·R·E_c (each near facet a full spring between two movable bodies)
-    for (e, e_c) in [(&soft, E_PARTICLE), (&stiff, 1000.0 * E_PARTICLE)] {
+    for (e, e_c) in [(&soft, T2.e_particle), (&stiff, 1000.0 * T2.e_particle)] {
         let k = 2.0 * n as f64 * PI * r * e_c;
         let want = 2.0 / (k / mass).sqrt();
         // the same formula evaluated in a different order: a few ulps
@@ -229,7 +229,7 @@ fn critical_timestep_follows_a_stiff_membrane_and_the_run_stays_stable() {
     // no pressure); the kinetic energy of central differences' half-step velocities exceeds the
     // energy by up to 1/(1 − (ω·dt/2)²), and ω·dt ≤ 0.8·2 here: at most 2.78×. An unstable run
     // grows without bound.
-    let k1 = PI * r * 1000.0 * E_PARTICLE;
+    let k1 = PI * r * 1000.0 * T2.e_particle;
     let e_max = 0.5 * k1 * 2e-6 * 2e-6;
     let mut worst: f64 = 0.0;
     stiff

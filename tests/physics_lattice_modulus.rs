@@ -54,14 +54,14 @@ fn lattice(n: usize, m: usize) -> (Engine, Vec<usize>, Vec<usize>) {
         for j in 0..n {
             for i in 0..n {
                 let x = Vec3::new(i as f64, j as f64, k as f64) * (2.0 * R);
-                p.add_sphere(x, R, RHO);
+                p.add_sphere(x, R, T2.rho);
             }
         }
     }
     let mut model = bond_model();
     model.modulus = E_B;
     model.radius_multiplier = 1.0;
-    let strong = 1e6 * SIGMA_C;
+    let strong = 1e6 * T2.sigma_c;
     let mut bonds = Vec::new();
     for k in 0..m {
         for j in 0..n {

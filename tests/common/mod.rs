@@ -1,33 +1,56 @@
-//! Shared set-ups for the tests: Table 2 material values (SI), the AE mock probe ([`ae_mock`]) and
-//! the synthetic MCAP run ([`mcap_demo`]).
+//! Shared set-ups for the engine tests. The material values are the paper's Table 2 as the
+//! specimen file holds them (`specimens/argillaceous-sandstone.toml`, read once): they exist in
+//! one place.
 #![allow(dead_code)]
+use demae::engine::*;
+use std::sync::LazyLock;
 
 pub mod ae_mock;
 pub mod mcap_demo;
-use demae::engine::*;
 
-pub const E_PARTICLE: f64 = 14.4e9;
-pub const E_BOND: f64 = 14.4e9;
-pub const RHO: f64 = 2800.0;
-pub const KAPPA: f64 = 2.5;
-pub const SIGMA_C: f64 = 14.7e6;
-pub const COHESION: f64 = 9.2e6;
+/// Table 2 of the paper, SI, from the specimen file.
+pub struct Table2 {
+    pub e_particle: f64,
+    pub e_bond: f64,
+    pub rho: f64,
+    pub kappa: f64,
+    pub sigma_c: f64,
+    pub cohesion: f64,
+    pub scene: demae::scene::Scene,
+}
+
+pub static T2: LazyLock<Table2> = LazyLock::new(|| {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/specimens/argillaceous-sandstone.toml"
+    );
+    let scene = demae::scene::Scene::from_file(path.as_ref()).expect("the specimen file");
+    Table2 {
+        e_particle: scene.contact.modulus,
+        e_bond: scene.bond.modulus,
+        rho: scene.density,
+        kappa: scene.contact.stiffness_ratio,
+        sigma_c: scene.bond.tensile_strength.0,
+        cohesion: scene.bond.cohesion.0,
+        scene,
+    }
+});
 
 pub fn contact_model(mu: f64) -> ContactModel {
     ContactModel {
-        modulus: E_PARTICLE,
-        stiffness_ratio: KAPPA,
+        modulus: T2.e_particle,
+        stiffness_ratio: T2.kappa,
         friction: mu,
     }
 }
 
 pub fn bond_model() -> BondModel {
     BondModel {
-        modulus: E_BOND,
-        stiffness_ratio: KAPPA,
+        modulus: T2.e_bond,
+        stiffness_ratio: T2.kappa,
         radius_multiplier: 1.0,
-        tensile_strength: (SIGMA_C, 0.0),
-        cohesion: (COHESION, 0.0),
+        tensile_strength: (T2.sigma_c, 0.0),
+        cohesion: (T2.cohesion, 0.0),
         friction_angle: None,
         moment_factor: 1.0,
     }
@@ -36,8 +59,8 @@ pub fn bond_model() -> BondModel {
 /// Two spheres of radius `r` on the x axis with centres `2r + gap` apart, bonded.
 pub fn bonded_pair(r: f64, gap: f64, sigma_c: f64, cohesion: f64) -> (Particles, Vec<Bond>) {
     let mut p = Particles::new();
-    p.add_sphere(Vec3::new(0.0, 0.0, 0.0), r, RHO);
-    p.add_sphere(Vec3::new(2.0 * r + gap, 0.0, 0.0), r, RHO);
+    p.add_sphere(Vec3::new(0.0, 0.0, 0.0), r, T2.rho);
+    p.add_sphere(Vec3::new(2.0 * r + gap, 0.0, 0.0), r, T2.rho);
     let b = Bond::new(0, 1, r, r, &bond_model(), sigma_c, cohesion);
     (p, vec![b])
 }
