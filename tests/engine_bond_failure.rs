@@ -191,7 +191,7 @@ fn strengths_are_drawn_per_bond_from_the_seed_and_stay_positive() {
     use demae::specimen::{bonding::install_bonds, pack::jittered_lattice};
     let p = jittered_lattice(6, 6, 6, 1e-3, 1.67, T2.rho, 0.05, 7);
     // the specimen file's distributions (Table 2: σc 14.7 ± 3.6 MPa, c 9.2 ± 2.4 MPa)
-    let m = T2.scene.bond;
+    let m = T2.scene.bond.clone();
     let (sc_mean, sc_std) = m.tensile_strength;
     let a = install_bonds(&p, &m, 0.8, 11);
     let b = install_bonds(&p, &m, 0.8, 11);
