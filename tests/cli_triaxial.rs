@@ -200,5 +200,49 @@ fn a_small_run_writes_an_mcap_that_reads_back() {
     for (topic, n) in &expected {
         assert_eq!(counts.get(topic).copied(), n.as_u64(), "count on {topic}");
     }
+    // one identity per event and per crack across the files: events.csv's ids are 0..n in
+    // order; every event id in cracks.csv, located.csv and the MCAP events is one of them; a
+    // crack's id is its row
+    let col = |file: &str, name: &str| -> Vec<String> {
+        let text = std::fs::read_to_string(out.join(file)).unwrap();
+        let mut lines = text.lines();
+        let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let k = header.iter().position(|h| *h == name).unwrap();
+        lines
+            .map(|l| l.split(',').nth(k).unwrap().to_string())
+            .collect()
+    };
+    let ids: Vec<u64> = col("events.csv", "id")
+        .iter()
+        .map(|v| v.parse().unwrap())
+        .collect();
+    assert!(!ids.is_empty());
+    assert!(ids.iter().enumerate().all(|(k, &id)| id == k as u64));
+    let known = |v: &str| {
+        v.parse::<u64>()
+            .map(|id| id < ids.len() as u64)
+            .unwrap_or(false)
+    };
+    assert!(col("cracks.csv", "event_id").iter().all(|v| known(v)));
+    assert!(col("located.csv", "event_id").iter().all(|v| known(v)));
+    let rows = col("cracks.csv", "id");
+    assert!(rows.iter().enumerate().all(|(k, v)| *v == k.to_string()));
+    let mut mcap_events = 0;
+    for m in mcap::MessageStream::new(&bytes).unwrap() {
+        let m = m.unwrap();
+        if m.channel.topic != "/ae/events" {
+            continue;
+        }
+        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
+        for e in v["entities"].as_array().unwrap() {
+            for kv in e["metadata"].as_array().unwrap() {
+                if kv["key"] == "event_id" {
+                    assert!(known(kv["value"].as_str().unwrap()), "{kv}");
+                    mcap_events += 1;
+                }
+            }
+        }
+    }
+    assert!(mcap_events > 0);
     let _ = std::fs::remove_dir_all(&d);
 }

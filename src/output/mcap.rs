@@ -415,7 +415,7 @@ impl McapOptions {
 /// One microcrack to draw.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CrackGlyph {
-    /// Unique id (e.g. the bond index); a crack whose id was already logged is skipped.
+    /// Unique id (in a run: the crack's row in cracks.csv); a crack whose id was already logged is skipped.
     pub id: u64,
     /// Bond contact point [m].
     pub position: [f64; 3],

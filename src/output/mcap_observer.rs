@@ -19,6 +19,8 @@ pub struct McapObserver {
     pub wall_time_s: f64,
     error: Option<String>,
     pending: Vec<CrackGlyph>,
+    /// Cracks seen so far: a crack's id is its row in cracks.csv, as everywhere.
+    cracks_seen: u64,
     events_logged: usize,
     initial: Vec<Vec3>,
     radius: f64,
@@ -69,6 +71,7 @@ impl McapObserver {
             wall_time_s: 0.0,
             error: None,
             pending: Vec::new(),
+            cracks_seen: 0,
             events_logged: 0,
             initial: initial.to_vec(),
             radius: specimen_radius,
@@ -79,11 +82,14 @@ impl McapObserver {
         })
     }
 
-    /// After every step: keep the step's cracks for the next record.
+    /// After every step of both stages (the crack ids count consolidation's cracks too): keep
+    /// the step's cracks for the next record.
     pub fn on_step(&mut self, e: &Engine) {
         for c in e.cracks() {
+            let id = self.cracks_seen;
+            self.cracks_seen += 1;
             self.pending.push(CrackGlyph {
-                id: c.bond as u64,
+                id,
                 position: [c.position.x, c.position.y, c.position.z],
                 normal: [c.normal.x, c.normal.y, c.normal.z],
                 radius: c.bond_radius,
