@@ -17,6 +17,7 @@
 //! key name; conversion happens once, where the scene is read.
 
 pub mod ae;
+pub mod analysis;
 pub mod engine;
 pub mod output;
 pub mod procedure;
