@@ -1,6 +1,7 @@
 //! The `demae` command line: flag parsing and printing only; the library does the work.
 pub mod bench;
 pub mod locate;
+pub mod report;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -31,6 +32,9 @@ enum Command {
     /// Locate AE events from arrival-time picks (a lab AE system's export, or demae's hits.csv),
     /// or map the array's location error with known sources.
     Locate(crate::cli::locate::LocateArgs),
+    /// report.md and a self-contained report.html of a finished run folder: the tests against
+    /// the lab's Table 1, the strength envelope fitted both ways, the plots of all pressures.
+    Report(report::ReportArgs),
 }
 
 #[derive(clap::Args)]
@@ -79,6 +83,7 @@ pub fn main() -> i32 {
         Command::Bench(a) => bench(a),
         Command::Triaxial(a) => triaxial::run(&a),
         Command::Locate(a) => crate::cli::locate::run(&a),
+        Command::Report(a) => report::run(&a),
     };
     match res {
         Ok(()) => 0,

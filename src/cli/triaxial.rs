@@ -112,6 +112,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     let results = run_triaxial(&scene, &opts)?;
     if let Some(md) = &results.table_md {
         eprintln!("{md}");
+        eprintln!("report: {}", a.out.join("report.html").display());
     }
     Ok(())
 }

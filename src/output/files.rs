@@ -25,6 +25,9 @@ pub enum OutputError {
     McapLog(#[from] crate::output::McapError),
     #[error("cannot encode {what}: {message}")]
     Encode { what: &'static str, message: String },
+    /// A file or folder a report reads is missing or malformed (`path` names it).
+    #[error("cannot read {path}: {message}")]
+    Read { path: String, message: String },
 }
 
 impl OutputError {

@@ -6,6 +6,8 @@
 //! * [`mod@mcap`]: the MCAP logger for Foxglove, with the Foxglove JSON message types in
 //!   [`foxglove`]; see `src/output/FOXGLOVE.md` for how to view a file;
 //! * [`files`]: the error type and the atomic write (temporary file in the same folder, renamed).
+//! * [`report`]: `report.md` and the self-contained `report.html` of a run folder (tests against
+//!   the lab, the strength envelope both ways, the plots of all pressures, the paper's values).
 //! * [`run_files`]: a run folder from the run layer's results: the CSV catalogues,
 //!   `summary.json`, the plots and the four-pressure table; [`mcap_observer`]: the MCAP writer as
 //!   an observer of the test.
@@ -28,6 +30,7 @@ pub use self::mcap::{
     ParticleView, SensorGlyph, TestState,
 };
 pub mod mcap_observer;
+pub mod report;
 pub mod results;
 pub mod run_files;
 

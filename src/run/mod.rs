@@ -175,6 +175,9 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
         )?),
         _ => None,
     };
+    if let (Some(o), true) = (&opts.out, several) {
+        crate::output::report::write_report(o, None)?; // the lab file of the scene's echo
+    }
     Ok(RunResults {
         specimen,
         tests,
