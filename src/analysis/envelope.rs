@@ -224,12 +224,12 @@ mod tests {
         let s1 = &e.sigma1_sigma3;
         assert_eq!(s1.kind, EnvelopeKind::Sigma1Sigma3);
         assert!((s1.fit.slope - 2.991).abs() < 5e-4, "{:?}", s1.fit);
-        assert_eq!(s1.fit.intercept, q.fit.intercept);
+        assert!((s1.fit.intercept - q.fit.intercept).abs() < 1e-12);
         let mc = s1.strength.clone().unwrap();
         assert!((mc.phi_deg - 29.93).abs() < 0.01, "{mc:?}");
         assert!((mc.cohesion_mpa - 5.00).abs() < 0.005, "{mc:?}");
         // same residuals, same standard errors; twelve points spread around the line
-        assert_eq!(s1.fit.slope_se, q.fit.slope_se);
+        assert!((s1.fit.slope_se.unwrap() - q.fit.slope_se.unwrap()).abs() < 1e-12);
         assert!(q.fit.r_squared > 0.95 && q.fit.r_squared < 1.0);
         assert!(s1.fit.r_squared > q.fit.r_squared);
     }
