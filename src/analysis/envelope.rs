@@ -104,7 +104,7 @@ pub struct MohrCoulomb {
 /// The paper's eqs. 12–13 applied to a line of slope `k` and intercept `b` [MPa]:
 /// sin φ = (k − 1)/(k + 1), c = b (1 − sin φ)/(2 cos φ). Exact for a σ1–σ3 line.
 pub fn mohr_coulomb(k: f64, b: f64) -> Result<MohrCoulomb, EnvelopeError> {
-    if !(k > 1.0) {
+    if k.is_nan() || k <= 1.0 {
         return Err(EnvelopeError::SlopeTooSmall(k));
     }
     if b < 0.0 {
