@@ -91,7 +91,7 @@
 //!   compression, as a real one does.
 
 use super::boundary::Boundary;
-use super::{Particles, Vec3, Wall};
+use super::{sign, Particles, Vec3, Wall};
 use rayon::prelude::*;
 use std::f64::consts::PI;
 use std::time::Instant;
@@ -1049,16 +1049,6 @@ impl Membrane {
     }
 }
 
-#[inline]
-fn sign(x: f64) -> f64 {
-    if x > 0.0 {
-        1.0
-    } else if x < 0.0 {
-        -1.0
-    } else {
-        0.0
-    }
-}
 
 /// The contacts of one sphere with its candidate triangles: deepest first (ties by triangle
 /// index: deterministic); a contact whose normal is within MERGE_COS of an accepted one is the

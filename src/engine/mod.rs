@@ -1089,8 +1089,9 @@ fn damping_force(f: &Vec3, v: &Vec3, alpha: f64) -> Vec3 {
     )
 }
 
+/// The sign of x as PFC's local damping uses it: +1, −1, or 0 at 0.
 #[inline]
-fn sign(x: f64) -> f64 {
+pub(crate) fn sign(x: f64) -> f64 {
     if x > 0.0 {
         1.0
     } else if x < 0.0 {
