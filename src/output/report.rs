@@ -347,6 +347,14 @@ fn document(run: &RunReport, plots: &[Plot]) -> Vec<Block> {
         run.lab_source
     )));
 
+    lab_table(run, &mut doc);
+    envelope_section(run, &mut doc);
+    figures_section(run, plots, &mut doc);
+    doc
+}
+
+fn lab_table(run: &RunReport, doc: &mut Vec<Block>) {
+    use Block::*;
     // the table against Table 1
     doc.push(Heading(2, "Tests against the lab (Table 1)".into()));
     doc.push(Para("Per confining pressure: demae's test, the lab mean and each lab core, and the error of demae's value against the lab mean (q_peak and E in %, ν as the absolute difference). Cracks: demae only (T/S: tensile over shear).".into()));
@@ -416,7 +424,10 @@ fn document(run: &RunReport, plots: &[Plot]) -> Vec<Block> {
         r.resize(w, String::new());
     }
     doc.push(Table(header, rows));
+}
 
+fn envelope_section(run: &RunReport, doc: &mut Vec<Block>) {
+    use Block::*;
     // the envelopes
     doc.push(Heading(2, "Strength envelope".into()));
     doc.push(Para("Least-squares lines through the peaks (one point per test, one per lab core), each with the paper's eqs. 12–13 applied to it: sin φ = (k − 1)/(k + 1), c = b (1 − sin φ)/(2 cos φ). These are the Mohr–Coulomb relations for the σ1–σ3 line; the paper applied them to its q–σ3 line (Fig. 8), which is how it got 19.36° and 6.13 MPa for the lab cores (29.9° and 5.00 MPa on the σ1–σ3 line). ± is the standard error (none with two points).".into()));
@@ -460,7 +471,10 @@ fn document(run: &RunReport, plots: &[Plot]) -> Vec<Block> {
     if !notes.is_empty() {
         doc.push(List(notes));
     }
+}
 
+fn figures_section(run: &RunReport, plots: &[Plot], doc: &mut Vec<Block>) {
+    use Block::*;
     // the figures
     doc.push(Heading(2, "Figures".into()));
     let by = |s: &str| plots.iter().find(|p| p.path.ends_with(s));
@@ -562,7 +576,6 @@ fn document(run: &RunReport, plots: &[Plot]) -> Vec<Block> {
                 .into(),
         ));
     }
-    doc
 }
 
 fn render_markdown(doc: &[Block]) -> String {
