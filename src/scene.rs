@@ -69,6 +69,12 @@ pub struct SpecimenSection {
     pub pack_stress_mpa: f64,
     #[serde(default = "porosity")]
     pub porosity_guess: f64,
+    /// "carved" (a larger vessel packed, the cylinder carved out) or "mould" (grown in the mould).
+    #[serde(default = "genesis")]
+    pub genesis: String,
+}
+fn genesis() -> String {
+    "carved".into()
 }
 fn f_one() -> f64 {
     1.0
@@ -396,6 +402,7 @@ pub struct Scene {
     pub resolution_scale: f64,
     pub pack_stress: f64,
     pub porosity_guess: f64,
+    pub genesis: crate::specimen::pack::Genesis,
     pub contact: crate::engine::ContactModel,
     pub bond: crate::engine::BondModel,
     pub gap_ratio: f64,
@@ -614,6 +621,10 @@ impl Scene {
                 "must be in [0.3, 0.6)",
             ));
         }
+        let genesis: crate::specimen::pack::Genesis =
+            s.genesis.parse().map_err(|why: String| {
+                invalid(path, "specimen.genesis", format!("{:?}", s.genesis), &why)
+            })?;
         let c = &f.contact;
         let b = &f.bond;
         let e = &f.engine;
@@ -670,6 +681,7 @@ impl Scene {
             resolution_scale: scale,
             pack_stress: pos("specimen.pack_stress_mpa", s.pack_stress_mpa)? * 1e6,
             porosity_guess: s.porosity_guess,
+            genesis,
             contact: contact_model(c, path)?,
             bond: bond_model(b, path)?,
             gap_ratio: nonneg("bond.gap_ratio", b.gap_ratio)?,
@@ -746,6 +758,7 @@ impl Scene {
             porosity_guess: self.porosity_guess,
             target_stress: self.pack_stress,
             seed: self.seed,
+            genesis: self.genesis,
         }
     }
 }

@@ -1,6 +1,6 @@
 //! The cylinder pack: reproducible by seed, inside the cylinder, dense, and cached.
 use demae::specimen::cache::{cache_path, cached_pack};
-use demae::specimen::pack::{cylinder_pack, CylinderPackSpec};
+use demae::specimen::pack::{cylinder_pack, CylinderPackSpec, Genesis};
 
 fn small_spec(seed: u64) -> CylinderPackSpec {
     CylinderPackSpec {
@@ -14,6 +14,7 @@ fn small_spec(seed: u64) -> CylinderPackSpec {
         porosity_guess: 0.37,
         target_stress: 0.1e6,
         seed,
+        genesis: Genesis::Mould,
     }
 }
 
@@ -75,4 +76,175 @@ fn packs_are_cached_by_their_parameters() {
     other.seed = 6;
     assert_ne!(cache_path(&dir, &s), cache_path(&dir, &other));
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+fn carved_spec(seed: u64) -> CylinderPackSpec {
+    CylinderPackSpec {
+        genesis: Genesis::Carved,
+        ..small_spec(seed)
+    }
+}
+
+#[test]
+fn carved_pack_is_reproducible_and_its_centres_inside_the_cylinder() {
+    let s = carved_spec(3);
+    let (a, ra) = cylinder_pack(&s, Some(1)).unwrap();
+    let (b, rb) = cylinder_pack(&s, Some(2)).unwrap();
+    assert!(
+        a.pos == b.pos,
+        "same seed, any thread count: the same carved pack"
+    );
+    assert!(a.radius == b.radius);
+    assert_eq!(ra.particles, rb.particles);
+    assert_eq!(ra.genesis, Genesis::Carved);
+    assert!(a.len() > 150, "{} spheres", a.len());
+    // the vessel (3 d_max beyond the specimen on every side) holds many more
+    assert!(ra.vessel_particles.unwrap() > 3 * a.len());
+    let rmax = s.rmin * s.ratio;
+    let (mut out_side, mut out_end) = (0usize, 0usize);
+    for i in 0..a.len() {
+        let x = a.pos[i];
+        let r = a.radius[i];
+        let rho = (x.x * x.x + x.y * x.y).sqrt();
+        assert!(rho <= s.radius, "sphere {i}: centre outside the cylinder");
+        assert!(
+            x.z >= 0.0 && x.z <= s.height,
+            "sphere {i}: centre beyond an end"
+        );
+        assert!(r >= s.rmin * 0.5 && r <= rmax * 1.5);
+        // a rough cut face: some spheres stick out, never by more than their radius
+        if rho + r > s.radius {
+            out_side += 1;
+        }
+        if x.z < r || x.z > s.height - r {
+            out_end += 1;
+        }
+    }
+    assert!(out_side > 0 && out_end > 0, "the cut is rough");
+    assert!(ra.porosity < 0.45, "porosity {}", ra.porosity);
+    assert!(
+        (ra.final_stress / s.target_stress - 1.0).abs() < 0.2,
+        "vessel stress {}",
+        ra.final_stress
+    );
+}
+
+/// The point of the carved genesis: no skin. A specimen of φ30×40 mm with R = 1–1.67 mm (the
+/// paper's sizes; ~1700 spheres, the vessel ~7000), grown in the mould and carved, same seed.
+#[test]
+fn carved_material_has_no_wall_skin() {
+    let spec = |genesis| CylinderPackSpec {
+        radius: 0.015,
+        height: 0.040,
+        rmin: 1.0e-3,
+        genesis,
+        ..small_spec(7)
+    };
+    let (_, m) = cylinder_pack(&spec(Genesis::Mould), None).unwrap();
+    let (p, c) = cylinder_pack(&spec(Genesis::Carved), None).unwrap();
+    let skin = |v: &[f64]| v[0] - v[1];
+    let (ms, cs, cut) = (
+        skin(&m.porosity_skin_core),
+        skin(&c.porosity_skin_core),
+        skin(c.cut_porosity_skin_core.as_ref().unwrap()),
+    );
+    eprintln!(
+        "skin minus core porosity: mould {ms:.4}, carved {cs:.4}, the cut before pressing {cut:.4}"
+    );
+    eprintln!("mould {m:?}\ncarved {c:?}");
+    // Skin = centres within d_max = 3.3 mm of a face, core = more than 2·d_max from all. In the
+    // mould no centre comes nearer a face than its radius (1–1.67 mm), a third of the skin
+    // layer, and the ordered first layer does not make up for it: the skin is looser by ~0.08.
+    assert!(ms > 0.05, "the mould's skin, the problem: {ms}");
+    // The carved cut keeps the centres where the vessel, 3 d_max away, put them: an unbiased
+    // sample of skin-free material; only the sampling noise of ~800 and ~340 spheres remains
+    // (±0.02 on the difference). Bound: a quarter of the mould's skin.
+    assert!(
+        cut.abs() < ms / 4.0,
+        "the cut's skin {cut} vs the mould's {ms}"
+    );
+    // The pressed specimen fits the test's platens and membrane as the mould's does (the same
+    // bound as for the mould: the overlap of a 0.1 MPa contact, 1e-4 of the radius); pressing
+    // the rough face flat brings the excluded layer back: its skin is printed, not bounded.
+    let s = spec(Genesis::Carved);
+    for i in 0..p.len() {
+        let (x, r) = (p.pos[i], p.radius[i]);
+        assert!((x.x * x.x + x.y * x.y).sqrt() + r <= s.radius + 1e-4 * r);
+        assert!(x.z - r >= -1e-4 * r && x.z + r <= s.height + 1e-4 * r);
+    }
+    assert!(cs.is_finite());
+    // Coordination of the cut (contacts inside the specimen only) against the same spheres'
+    // in the vessel: a sphere at depth d < D ≈ 2·R_mean = 2.7 mm from a cut face loses the part
+    // of its neighbour shell past the face, (1 − d/D)/2 of it. Averaged over the outer ring's
+    // 2 mm that is ~31 %, plus ~3 % at the ends (D/2H): the outer ring keeps ~2/3. The inner
+    // ring (> 7 mm from the side) loses only the ends' ~3 %.
+    let vc = c.vessel_coordination_by_radius.as_ref().unwrap();
+    let cc = c.cut_coordination_by_radius.as_ref().unwrap();
+    let inner = cc[0] / vc[0];
+    let outer = cc[3] / vc[3];
+    assert!(
+        inner > 0.9 && inner <= 1.0,
+        "inner ring keeps {inner} of its contacts"
+    );
+    assert!(
+        outer > 0.55 && outer < 0.8,
+        "outer ring keeps {outer} of its contacts"
+    );
+    // and in the vessel, before the cut, the outer ring is as coordinated as the inner ones
+    let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+    assert!(
+        (vc[3] / mean(&vc[..2]) - 1.0).abs() < 0.1,
+        "vessel coordination by ring {vc:?}"
+    );
+}
+
+#[test]
+fn the_scene_names_the_genesis_and_refuses_a_bad_one() {
+    use demae::scene::Scene;
+    let path = "specimens/argillaceous-sandstone.toml";
+    let text = std::fs::read_to_string(path).unwrap();
+    let s = Scene::from_toml(&text, path).unwrap();
+    assert_eq!(s.pack_spec().genesis, Genesis::Carved);
+    let mould = text.replace("genesis = \"carved\"", "genesis = \"mould\"");
+    assert_ne!(mould, text);
+    let m = Scene::from_toml(&mould, path).unwrap();
+    assert_eq!(m.pack_spec().genesis, Genesis::Mould);
+    // absent: the default, carved
+    let absent = text.replace("genesis = \"carved\"", "");
+    assert_eq!(
+        Scene::from_toml(&absent, path).unwrap().pack_spec().genesis,
+        Genesis::Carved
+    );
+    let bad = text.replace("genesis = \"carved\"", "genesis = \"foo\"");
+    let e = Scene::from_toml(&bad, path).unwrap_err().to_string();
+    assert!(e.contains("specimen.genesis") && e.contains("foo"), "{e}");
+    // the genesis is part of the cache key
+    let dir = std::path::Path::new("/nonexistent");
+    assert_ne!(
+        cache_path(dir, &s.pack_spec()),
+        cache_path(dir, &m.pack_spec())
+    );
+}
+
+/// Full resolution, both genesis modes: `cargo test --release --test specimen_pack -- --ignored
+/// --nocapture full_resolution_packs` prints the reports (the figures of the calibration note).
+#[test]
+#[ignore]
+fn full_resolution_packs() {
+    let rmin: f64 = std::env::var("DEMAE_PACK_RMIN_MM")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1.0);
+    for genesis in [Genesis::Carved, Genesis::Mould] {
+        let s = CylinderPackSpec {
+            radius: 0.025,
+            height: 0.100,
+            rmin: rmin * 1e-3,
+            porosity_guess: 0.37,
+            genesis,
+            ..small_spec(1)
+        };
+        let (_, r) = cylinder_pack(&s, Some(2)).unwrap();
+        println!("{}", serde_json::to_string_pretty(&r).unwrap());
+    }
 }

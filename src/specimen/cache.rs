@@ -6,8 +6,9 @@ use crate::engine::{EngineError, Particles, Vec3};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
-/// Bumped when the packing algorithm changes, so that old caches are not reused.
-const PACK_VERSION: u32 = 2;
+/// Bumped when the packing algorithm changes, so that old caches are not reused (3: the carved
+/// genesis; the genesis mode is in the key through the spec's JSON).
+const PACK_VERSION: u32 = 3;
 
 #[derive(Serialize, Deserialize)]
 struct CachedPack {
