@@ -74,7 +74,7 @@ pub struct SpecimenSection {
     pub genesis: String,
 }
 fn genesis() -> String {
-    "carved".into()
+    "mould".into()
 }
 fn f_one() -> f64 {
     1.0

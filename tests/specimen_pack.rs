@@ -204,18 +204,18 @@ fn the_scene_names_the_genesis_and_refuses_a_bad_one() {
     let path = "specimens/argillaceous-sandstone.toml";
     let text = std::fs::read_to_string(path).unwrap();
     let s = Scene::from_toml(&text, path).unwrap();
-    assert_eq!(s.pack_spec().genesis, Genesis::Carved);
-    let mould = text.replace("genesis = \"carved\"", "genesis = \"mould\"");
-    assert_ne!(mould, text);
-    let m = Scene::from_toml(&mould, path).unwrap();
-    assert_eq!(m.pack_spec().genesis, Genesis::Mould);
-    // absent: the default, carved
-    let absent = text.replace("genesis = \"carved\"", "");
+    assert_eq!(s.pack_spec().genesis, Genesis::Mould);
+    let carved = text.replace("genesis = \"mould\"", "genesis = \"carved\"");
+    assert_ne!(carved, text);
+    let m = Scene::from_toml(&carved, path).unwrap();
+    assert_eq!(m.pack_spec().genesis, Genesis::Carved);
+    // absent: the default, the mould (the carved specimen is pressed back to a skin so far)
+    let absent = text.replace("genesis = \"mould\"", "");
     assert_eq!(
         Scene::from_toml(&absent, path).unwrap().pack_spec().genesis,
-        Genesis::Carved
+        Genesis::Mould
     );
-    let bad = text.replace("genesis = \"carved\"", "genesis = \"foo\"");
+    let bad = text.replace("genesis = \"mould\"", "genesis = \"foo\"");
     let e = Scene::from_toml(&bad, path).unwrap_err().to_string();
     assert!(e.contains("specimen.genesis") && e.contains("foo"), "{e}");
     // the genesis is part of the cache key

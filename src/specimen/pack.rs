@@ -51,10 +51,12 @@ use serde::{Deserialize, Serialize};
 #[serde(rename_all = "snake_case")]
 pub enum Genesis {
     /// PFC practice: pack a larger vessel, keep the spheres whose centres lie inside the specimen
-    /// cylinder, then press the few that stick out into the rigid mould (no grown wall skin).
-    #[default]
+    /// cylinder, then press the few that stick out into the rigid mould. The cut has no skin;
+    /// the pressing so far brings one back (measured: skin/core porosity 0.486/0.368 at full
+    /// resolution, the mould's 0.482/0.372), so it is not the default yet.
     Carved,
     /// Grown against the rigid mould itself (an ordered, looser skin about a diameter thick).
+    #[default]
     Mould,
 }
 
