@@ -18,6 +18,7 @@
 
 pub mod ae;
 pub mod analysis;
+pub mod calibrate;
 pub mod engine;
 pub mod output;
 pub mod procedure;

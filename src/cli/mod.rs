@@ -1,5 +1,6 @@
 //! The `demae` command line: flag parsing and printing only; the library does the work.
 pub mod bench;
+pub mod calibrate;
 pub mod locate;
 pub mod report;
 pub mod triaxial;
@@ -35,6 +36,12 @@ enum Command {
     /// report.md and a self-contained report.html of a finished run folder: the tests against
     /// the lab's Table 1, the strength envelope fitted both ways, the plots of all pressures.
     Report(report::ReportArgs),
+    /// Calibrate the micro-parameters (moduli, bond strengths, c̄/σ̄c, φ̄) against lab cores:
+    /// a design of experiments, then Broyden quasi-Newton steps; resumable; jobs can be emitted.
+    Calibrate(calibrate::CalibrateArgs),
+    /// One run of a calibration (the commands `demae calibrate --emit-jobs` writes).
+    #[command(hide = true)]
+    CalibrateRun(calibrate::CalibrateRunArgs),
 }
 
 #[derive(clap::Args)]
@@ -84,6 +91,8 @@ pub fn main() -> i32 {
         Command::Triaxial(a) => triaxial::run(&a),
         Command::Locate(a) => crate::cli::locate::run(&a),
         Command::Report(a) => report::run(&a),
+        Command::Calibrate(a) => calibrate::run(&a),
+        Command::CalibrateRun(a) => calibrate::run_job(&a),
     };
     match res {
         Ok(()) => 0,

@@ -1049,7 +1049,6 @@ impl Membrane {
     }
 }
 
-
 /// The contacts of one sphere with its candidate triangles: deepest first (ties by triangle
 /// index: deterministic); a contact whose normal is within MERGE_COS of an accepted one is the
 /// same touch seen by a neighbouring facet. The accepted contacts end up first in `slots`, in the

@@ -1,0 +1,822 @@
+//! The calibration driver: evaluations through the run layer (in parallel, recorded, reused on
+//! resume, or emitted as self-contained jobs and collected), and the outputs.
+//!
+//! Files in the calibration folder `DIR`:
+//! * `runs.csv`: every evaluation (iteration, label, parameters, resolution, per σ3 q_peak, E, ν,
+//!   tensile and shear crack counts, the residuals, wall time), rewritten atomically after each
+//!   run. On start, a point whose parameters and resolution are already in it is not run again.
+//! * `state.json`: the iteration state (iterates, Jacobian, targets) and the hash of the scene
+//!   and lab files; a folder holding another scene's calibration is refused.
+//! * `jobs.txt` and `jobs/<label>.json` (`--emit-jobs`, `--collect`).
+//! * `calibrated.toml` and `calibration.md` once the iteration ends.
+
+use super::{
+    apply, residuals, scene_text, solve, CalibrateError, Method, Outcome, Params, Point,
+    PressureResult, Targets, Vector, N,
+};
+use crate::output::files::save;
+use crate::run::{run_triaxial, RunOptions};
+use crate::scene::{LabResults, Scene};
+use crate::units::Stress;
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
+use std::time::Instant;
+
+/// A progress message.
+pub type Progress = Arc<dyn Fn(&str) + Send + Sync>;
+
+/// How to calibrate.
+#[derive(Clone)]
+pub struct Options {
+    /// Calibration folder (created).
+    pub out: PathBuf,
+    /// Lab file (None: the scene's `[lab]`).
+    pub lab: Option<PathBuf>,
+    /// Resolution scale of every evaluation.
+    pub resolution: f64,
+    /// Newton steps after the design.
+    pub max_iterations: usize,
+    /// Evaluations run at the same time (each with one thread when more than one).
+    pub jobs: usize,
+    /// Threads of each evaluation when `jobs` is 1 (None: all cores).
+    pub threads: Option<usize>,
+    /// Tensile:shear target (None: the lab file's `crack_ratio` column, else 2.25).
+    pub crack_ratio: Option<f64>,
+    /// Write the missing runs to `jobs.txt` instead of running them.
+    pub emit_jobs: bool,
+    /// Read `jobs/*.json` into `runs.csv` first (and emit the next runs, if any).
+    pub collect: bool,
+    /// The `demae` executable the emitted commands call.
+    pub program: PathBuf,
+    pub progress: Option<Progress>,
+}
+
+impl Options {
+    pub fn new(out: PathBuf) -> Options {
+        Options {
+            out,
+            lab: None,
+            resolution: 2.0,
+            max_iterations: 4,
+            jobs: 1,
+            threads: None,
+            crack_ratio: None,
+            emit_jobs: false,
+            collect: false,
+            program: PathBuf::from("demae"),
+            progress: None,
+        }
+    }
+}
+
+/// One evaluation as a job writes it (`calibrate-run`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JobResult {
+    pub iteration: usize,
+    pub label: String,
+    pub params: Params,
+    pub resolution: f64,
+    pub per: Vec<PressureResult>,
+    pub wall_time_s: f64,
+}
+
+/// One row of `runs.csv`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunRecord {
+    pub job: JobResult,
+    pub residuals: Vector,
+}
+
+/// What a calibration did.
+#[derive(Debug, Clone)]
+pub struct Calibration {
+    pub targets: Targets,
+    pub outcome: Outcome,
+    /// Evaluations run by this call, and found in `runs.csv` instead.
+    pub runs_made: usize,
+    pub runs_reused: usize,
+    /// Commands written to `jobs.txt` (pending outcome).
+    pub jobs_emitted: usize,
+    /// `calibrated.toml` and `calibration.md` (None while pending).
+    pub calibrated: Option<PathBuf>,
+    pub report: Option<PathBuf>,
+    pub wall_time_s: f64,
+}
+
+/// One evaluation: the scene with `p` at `resolution`, at each of `pressures` [MPa], without
+/// the AE model, sensors, MCAP or files (the crack counts come from the procedure).
+pub fn evaluate(
+    base: &Scene,
+    p: &Params,
+    pressures: &[f64],
+    resolution: f64,
+    threads: Option<usize>,
+) -> Result<(Vec<PressureResult>, f64), CalibrateError> {
+    let t0 = Instant::now();
+    let mut scene = apply(p, base)
+        .with_resolution(resolution)
+        .map_err(|e| CalibrateError::Invalid(format!("--resolution: {e}")))?;
+    scene.confining = pressures.iter().map(|&s| Stress::from_mpa(s)).collect();
+    scene.ae = None;
+    scene.sensors = None;
+    scene.output.mcap = None;
+    scene.output.plots = false;
+    let opts = RunOptions {
+        threads,
+        ..Default::default()
+    };
+    let res = run_triaxial(&scene, &opts).map_err(|source| CalibrateError::Run {
+        label: format!("{p:?}"),
+        source,
+    })?;
+    let per = res
+        .tests
+        .iter()
+        .map(|t| {
+            let s = &t.output.summary;
+            PressureResult {
+                sigma3_mpa: t.confining.mpa(),
+                q_peak_mpa: s.peak_deviatoric_mpa,
+                e_gpa: s.young_modulus_gpa,
+                nu: s.poisson_ratio,
+                tensile: s.tensile_cracks,
+                shear: s.shear_cracks,
+            }
+        })
+        .collect();
+    Ok((per, t0.elapsed().as_secs_f64()))
+}
+
+/// `calibrate-run`: one evaluation written as a [`JobResult`] JSON file (atomically).
+#[allow(clippy::too_many_arguments)]
+pub fn run_job(
+    scene_path: &Path,
+    params: &Params,
+    pressures: &[f64],
+    resolution: f64,
+    iteration: usize,
+    label: &str,
+    threads: Option<usize>,
+    out: &Path,
+) -> Result<JobResult, CalibrateError> {
+    let base = Scene::from_file(scene_path)?;
+    let (per, wall) = evaluate(&base, params, pressures, resolution, threads)?;
+    let job = JobResult {
+        iteration,
+        label: label.to_string(),
+        params: *params,
+        resolution,
+        per,
+        wall_time_s: wall,
+    };
+    if let Some(d) = out.parent() {
+        mkdir(d)?;
+    }
+    save(out, &to_json(&job)?)?;
+    Ok(job)
+}
+
+fn to_json<T: Serialize>(v: &T) -> Result<Vec<u8>, CalibrateError> {
+    serde_json::to_vec_pretty(v).map_err(|e| {
+        CalibrateError::Output(crate::output::OutputError::Encode {
+            what: "calibration JSON",
+            message: e.to_string(),
+        })
+    })
+}
+
+fn mkdir(d: &Path) -> Result<(), CalibrateError> {
+    std::fs::create_dir_all(d).map_err(|e| CalibrateError::File {
+        path: d.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+fn read(path: &Path) -> Result<String, CalibrateError> {
+    std::fs::read_to_string(path).map_err(|e| CalibrateError::File {
+        path: path.display().to_string(),
+        message: e.to_string(),
+    })
+}
+
+/// FNV-1a 64-bit.
+fn fnv(text: &str) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in text.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    format!("{h:016x}")
+}
+
+/// The iteration state (`state.json`).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct State {
+    /// Hash of the scene file's and the lab file's text.
+    pub scene_hash: String,
+    pub scene: PathBuf,
+    pub resolution: f64,
+    pub targets: Targets,
+    pub outcome: Outcome,
+}
+
+/// The records of `runs.csv`.
+struct Store {
+    path: PathBuf,
+    pressures: Vec<f64>,
+    rows: Vec<RunRecord>,
+}
+
+const RES_NAMES: [&str; N] = ["r_e", "r_intercept", "r_slope", "r_crack_ratio"];
+const PER_NAMES: [&str; 5] = ["q_peak_mpa", "e_gpa", "nu", "tensile", "shear"];
+
+impl Store {
+    fn header(&self) -> Vec<String> {
+        let mut h = vec!["iteration".to_string(), "label".into()];
+        h.extend(Params::NAMES.iter().map(|s| s.to_string()));
+        h.push("resolution".into());
+        for p in &self.pressures {
+            h.extend(PER_NAMES.iter().map(|n| format!("{n}@{p}")));
+        }
+        h.extend(RES_NAMES.iter().map(|s| s.to_string()));
+        h.push("wall_time_s".into());
+        h
+    }
+
+    fn load(path: PathBuf, pressures: &[f64]) -> Result<Store, CalibrateError> {
+        let mut st = Store {
+            path,
+            pressures: pressures.to_vec(),
+            rows: Vec::new(),
+        };
+        if !st.path.exists() {
+            return Ok(st);
+        }
+        let bad = |m: String| CalibrateError::File {
+            path: st.path.display().to_string(),
+            message: m,
+        };
+        let text = read(&st.path)?;
+        let mut rd = csv::Reader::from_reader(text.as_bytes());
+        let h: Vec<String> = rd
+            .headers()
+            .map_err(|e| bad(e.to_string()))?
+            .iter()
+            .map(str::to_string)
+            .collect();
+        if h != st.header() {
+            return Err(bad(format!(
+                "its columns {h:?} are not those of this calibration ({:?}): another lab file or pressures; use another --out",
+                st.header()
+            )));
+        }
+        for (k, row) in rd.records().enumerate() {
+            let row = row.map_err(|e| bad(e.to_string()))?;
+            let f = |i: usize| -> Result<f64, CalibrateError> {
+                row.get(i)
+                    .and_then(|v| v.parse::<f64>().ok())
+                    .ok_or_else(|| bad(format!("row {}: column {} is not a number", k + 1, h[i])))
+            };
+            let mut i = 2;
+            let mut x = [0.0; N];
+            for v in x.iter_mut() {
+                *v = f(i)?;
+                i += 1;
+            }
+            let resolution = f(i)?;
+            i += 1;
+            let mut per = Vec::new();
+            for &p in pressures {
+                per.push(PressureResult {
+                    sigma3_mpa: p,
+                    q_peak_mpa: f(i)?,
+                    e_gpa: f(i + 1)?,
+                    nu: f(i + 2)?,
+                    tensile: f(i + 3)? as usize,
+                    shear: f(i + 4)? as usize,
+                });
+                i += 5;
+            }
+            let mut r = [0.0; N];
+            for v in r.iter_mut() {
+                *v = f(i)?;
+                i += 1;
+            }
+            st.rows.push(RunRecord {
+                job: JobResult {
+                    iteration: f(0)? as usize,
+                    label: row.get(1).unwrap_or("").to_string(),
+                    params: Params::from_vec(x),
+                    resolution,
+                    per,
+                    wall_time_s: f(i)?,
+                },
+                residuals: r,
+            });
+        }
+        Ok(st)
+    }
+
+    fn find(&self, p: &Params, resolution: f64) -> Option<&RunRecord> {
+        self.rows
+            .iter()
+            .find(|r| r.job.params == *p && r.job.resolution == resolution)
+    }
+
+    fn push(&mut self, rec: RunRecord) -> Result<(), CalibrateError> {
+        self.rows.push(rec);
+        self.rows
+            .sort_by(|a, b| (a.job.iteration, &a.job.label).cmp(&(b.job.iteration, &b.job.label)));
+        self.save()
+    }
+
+    fn save(&self) -> Result<(), CalibrateError> {
+        let mut w = csv::Writer::from_writer(Vec::new());
+        let enc = |e: csv::Error| CalibrateError::File {
+            path: self.path.display().to_string(),
+            message: e.to_string(),
+        };
+        w.write_record(self.header()).map_err(enc)?;
+        for r in &self.rows {
+            let mut v = vec![r.job.iteration.to_string(), r.job.label.clone()];
+            v.extend(r.job.params.to_vec().iter().map(|x| format!("{x}")));
+            v.push(format!("{}", r.job.resolution));
+            for p in &r.job.per {
+                v.push(format!("{}", p.q_peak_mpa));
+                v.push(format!("{}", p.e_gpa));
+                v.push(format!("{}", p.nu));
+                v.push(p.tensile.to_string());
+                v.push(p.shear.to_string());
+            }
+            v.extend(r.residuals.iter().map(|x| format!("{x}")));
+            v.push(format!("{:.3}", r.job.wall_time_s));
+            w.write_record(&v).map_err(enc)?;
+        }
+        let bytes = w.into_inner().map_err(|e| CalibrateError::File {
+            path: self.path.display().to_string(),
+            message: e.to_string(),
+        })?;
+        save(&self.path, &bytes)?;
+        Ok(())
+    }
+}
+
+/// Shell quoting for the emitted commands.
+fn sh(s: &str) -> String {
+    if !s.is_empty()
+        && s.chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=,:+@".contains(c))
+    {
+        s.to_string()
+    } else {
+        format!("'{}'", s.replace('\'', "'\\''"))
+    }
+}
+
+fn absolute(p: &Path) -> PathBuf {
+    std::fs::canonicalize(p).unwrap_or_else(|_| {
+        std::env::current_dir()
+            .map(|d| d.join(p))
+            .unwrap_or_else(|_| p.to_path_buf())
+    })
+}
+
+/// Calibrate the scene at `scene_path` (see the module doc and [`super::solve`]).
+pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, CalibrateError> {
+    let t0 = Instant::now();
+    if !(o.resolution > 0.0 && o.resolution.is_finite()) {
+        return Err(CalibrateError::Invalid(format!(
+            "--resolution = {}: must be a positive number",
+            o.resolution
+        )));
+    }
+    if o.jobs == 0 {
+        return Err(CalibrateError::Invalid(
+            "--jobs = 0: at least one evaluation must run at a time".into(),
+        ));
+    }
+    let text = read(scene_path)?;
+    let base = Scene::from_file(scene_path)?;
+    base.clone()
+        .with_resolution(o.resolution)
+        .map_err(|e| CalibrateError::Invalid(format!("--resolution: {e}")))?;
+    let lab = match (&o.lab, &base.lab) {
+        (Some(p), _) => LabResults::from_file(p)?,
+        (None, Some(l)) => l.clone(),
+        (None, None) => {
+            return Err(CalibrateError::Invalid(format!(
+                "scene {} has no [lab] section: give the lab results with --lab LAB.csv",
+                scene_path.display()
+            )))
+        }
+    };
+    let targets = Targets::from_lab(&lab, o.crack_ratio)?;
+    let hash = fnv(&format!(
+        "{text}\0{}\0{}",
+        read(&lab.file)?,
+        serde_json::to_string(&targets).unwrap_or_default()
+    ));
+    mkdir(&o.out)?;
+    let state_path = o.out.join("state.json");
+    if state_path.exists() {
+        let st: State =
+            serde_json::from_str(&read(&state_path)?).map_err(|e| CalibrateError::File {
+                path: state_path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        if st.scene_hash != hash {
+            return Err(CalibrateError::Invalid(format!(
+                "--out {}: holds the calibration of another scene or lab file (hash {} ≠ {}); use another folder",
+                o.out.display(),
+                st.scene_hash,
+                hash
+            )));
+        }
+    }
+    let store = Store::load(o.out.join("runs.csv"), &targets.pressures_mpa)?;
+    let store = Mutex::new(store);
+    if o.collect {
+        collect(&o.out.join("jobs"), &store, &targets)?;
+    }
+    let emit = o.emit_jobs || o.collect;
+    let method = Method {
+        max_iterations: o.max_iterations,
+        ..Default::default()
+    };
+    let x0 = Params::from_scene(&base).to_vec();
+    let mut made = 0usize;
+    let mut reused = 0usize;
+    let mut emitted = 0usize;
+    let say = |m: &str| {
+        if let Some(f) = &o.progress {
+            f(m);
+        }
+    };
+    let outcome = solve(&x0, &method, |pts: &[Point]| {
+        let mut missing = Vec::new();
+        {
+            let st = store.lock().expect("store");
+            for p in pts {
+                match st.find(&Params::from_vec(p.x), o.resolution) {
+                    Some(_) => reused += 1,
+                    None => missing.push(p.clone()),
+                }
+            }
+        }
+        if !missing.is_empty() {
+            if emit {
+                emitted = emit_jobs(scene_path, &o.out, o, &targets, &missing)?;
+                return Ok(None);
+            }
+            made += missing.len();
+            run_points(&base, &missing, o, &targets, &store, &say)?;
+        }
+        let st = store.lock().expect("store");
+        Ok(Some(
+            pts.iter()
+                .map(|p| {
+                    st.find(&Params::from_vec(p.x), o.resolution)
+                        .expect("evaluated")
+                        .residuals
+                })
+                .collect(),
+        ))
+    })?;
+    let state = State {
+        scene_hash: hash,
+        scene: absolute(scene_path),
+        resolution: o.resolution,
+        targets: targets.clone(),
+        outcome: outcome.clone(),
+    };
+    save(&state_path, &to_json(&state)?)?;
+    let mut cal = Calibration {
+        targets,
+        outcome,
+        runs_made: made,
+        runs_reused: reused,
+        jobs_emitted: emitted,
+        calibrated: None,
+        report: None,
+        wall_time_s: 0.0,
+    };
+    if !cal.outcome.pending {
+        let best = cal
+            .outcome
+            .best(&method.tolerances)
+            .expect("the design gives an iterate")
+            .clone();
+        let p = Params::from_vec(best.x);
+        let toml = calibrated_text(&text, scene_path, &base, &p)?;
+        let path = o.out.join("calibrated.toml");
+        save(&path, toml.as_bytes())?;
+        let st = store.lock().expect("store");
+        cal.wall_time_s = t0.elapsed().as_secs_f64();
+        let md = report_md(scene_path, &lab, &cal, &method, &best, &st.rows, o);
+        let rp = o.out.join("calibration.md");
+        save(&rp, md.as_bytes())?;
+        cal.calibrated = Some(path);
+        cal.report = Some(rp);
+    } else {
+        let _ = std::fs::remove_file(o.out.join("calibrated.toml"));
+    }
+    cal.wall_time_s = t0.elapsed().as_secs_f64();
+    Ok(cal)
+}
+
+/// Run the missing points, `o.jobs` at a time, each recorded as soon as it ends.
+fn run_points(
+    base: &Scene,
+    pts: &[Point],
+    o: &Options,
+    targets: &Targets,
+    store: &Mutex<Store>,
+    say: &(dyn Fn(&str) + Sync),
+) -> Result<(), CalibrateError> {
+    let workers = o.jobs.min(pts.len()).max(1);
+    let threads = if workers > 1 { Some(1) } else { o.threads };
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let first_error: Mutex<Option<CalibrateError>> = Mutex::new(None);
+    std::thread::scope(|s| {
+        for _ in 0..workers {
+            s.spawn(|| loop {
+                if first_error.lock().expect("error").is_some() {
+                    return;
+                }
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(p) = pts.get(i) else { return };
+                let params = Params::from_vec(p.x);
+                let res = evaluate(base, &params, &targets.pressures_mpa, o.resolution, threads)
+                    .map_err(|e| match e {
+                        CalibrateError::Run { source, .. } => CalibrateError::Run {
+                            label: p.label.clone(),
+                            source,
+                        },
+                        e => e,
+                    })
+                    .and_then(|(per, wall)| {
+                        let r = residuals(&per, targets)?;
+                        say(&format!(
+                            "{}: {:?} → residuals {:?} ({wall:.1} s)",
+                            p.label,
+                            params.to_vec(),
+                            r
+                        ));
+                        store.lock().expect("store").push(RunRecord {
+                            job: JobResult {
+                                iteration: p.iteration,
+                                label: p.label.clone(),
+                                params,
+                                resolution: o.resolution,
+                                per,
+                                wall_time_s: wall,
+                            },
+                            residuals: r,
+                        })
+                    });
+                if let Err(e) = res {
+                    first_error.lock().expect("error").get_or_insert(e);
+                    return;
+                }
+            });
+        }
+    });
+    match first_error.into_inner().expect("error") {
+        Some(e) => Err(e),
+        None => Ok(()),
+    }
+}
+
+/// Write `jobs.txt`: one self-contained command per missing point. Returns how many.
+fn emit_jobs(
+    scene_path: &Path,
+    dir: &Path,
+    o: &Options,
+    targets: &Targets,
+    pts: &[Point],
+) -> Result<usize, CalibrateError> {
+    let scene = absolute(scene_path);
+    let dir = absolute(dir);
+    let pressures: Vec<String> = targets
+        .pressures_mpa
+        .iter()
+        .map(|p| format!("{p}"))
+        .collect();
+    let mut text = String::new();
+    for p in pts {
+        let params = serde_json::to_string(&Params::from_vec(p.x)).unwrap_or_default();
+        let out = dir.join("jobs").join(format!("{}.json", p.label));
+        text.push_str(&format!(
+            "{} calibrate-run {} --params {} --resolution {} --pressures {} --iteration {} --label {} --threads 1 --out {}\n",
+            sh(&o.program.display().to_string()),
+            sh(&scene.display().to_string()),
+            sh(&params),
+            o.resolution,
+            pressures.join(","),
+            p.iteration,
+            sh(&p.label),
+            sh(&out.display().to_string()),
+        ));
+    }
+    mkdir(&dir.join("jobs"))?;
+    save(&dir.join("jobs.txt"), text.as_bytes())?;
+    Ok(pts.len())
+}
+
+/// Read every `jobs/*.json` into the store (those not in it yet).
+fn collect(jobs: &Path, store: &Mutex<Store>, targets: &Targets) -> Result<(), CalibrateError> {
+    let Ok(entries) = std::fs::read_dir(jobs) else {
+        return Ok(());
+    };
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "json"))
+        .collect();
+    files.sort();
+    let mut st = store.lock().expect("store");
+    for f in files {
+        let job: JobResult =
+            serde_json::from_str(&read(&f)?).map_err(|e| CalibrateError::File {
+                path: f.display().to_string(),
+                message: e.to_string(),
+            })?;
+        let same_pressures = job.per.len() == targets.pressures_mpa.len()
+            && job
+                .per
+                .iter()
+                .zip(&targets.pressures_mpa)
+                .all(|(a, b)| (a.sigma3_mpa - b).abs() < 1e-9);
+        if !same_pressures {
+            return Err(CalibrateError::File {
+                path: f.display().to_string(),
+                message: format!(
+                    "its pressures are not the calibration's {:?} MPa",
+                    targets.pressures_mpa
+                ),
+            });
+        }
+        if st.find(&job.params, job.resolution).is_some() {
+            continue;
+        }
+        let r = residuals(&job.per, targets)?;
+        st.push(RunRecord { job, residuals: r })?;
+    }
+    Ok(())
+}
+
+/// The input scene text with the calibrated keys replaced (comments kept), and its relative
+/// file paths made absolute (the file is written in another folder).
+pub fn calibrated_text(
+    text: &str,
+    scene_path: &Path,
+    base: &Scene,
+    p: &Params,
+) -> Result<String, CalibrateError> {
+    let s = apply(p, base);
+    let f = scene_text::float;
+    let mut t = text.to_string();
+    let keys = [
+        ("contact", "modulus_gpa", s.contact.modulus * 1e-9),
+        ("bond", "modulus_gpa", s.bond.modulus * 1e-9),
+        (
+            "bond",
+            "tensile_strength_mean_mpa",
+            s.bond.tensile_strength.0 * 1e-6,
+        ),
+        (
+            "bond",
+            "tensile_strength_std_mpa",
+            s.bond.tensile_strength.1 * 1e-6,
+        ),
+        ("bond", "cohesion_mean_mpa", s.bond.cohesion.0 * 1e-6),
+        ("bond", "cohesion_std_mpa", s.bond.cohesion.1 * 1e-6),
+        ("bond", "friction_angle_deg", p.friction_angle_deg),
+    ];
+    for (sec, key, v) in keys {
+        t = scene_text::set_key(&t, sec, key, &f(v));
+    }
+    let parsed: crate::scene::SceneFile =
+        toml::from_str(text).map_err(|e| CalibrateError::File {
+            path: scene_path.display().to_string(),
+            message: e.to_string(),
+        })?;
+    let folder = scene_path.parent().unwrap_or(Path::new("."));
+    let abs = |rel: &str| {
+        let q = Path::new(rel);
+        if q.is_relative() {
+            Some(absolute(&folder.join(q)).display().to_string())
+        } else {
+            None
+        }
+    };
+    if let Some(a) = parsed.lab.as_ref().and_then(|l| abs(&l.results_csv)) {
+        t = scene_text::set_key(&t, "lab", "results_csv", &scene_text::string(&a));
+    }
+    if let Some(a) = parsed.sensors.as_ref().and_then(|l| abs(&l.array)) {
+        t = scene_text::set_key(&t, "sensors", "array", &scene_text::string(&a));
+    }
+    Scene::from_toml(&t, "calibrated.toml").map_err(|e| {
+        CalibrateError::Invalid(format!("the calibrated scene does not read back: {e}"))
+    })?;
+    Ok(t)
+}
+
+fn report_md(
+    scene_path: &Path,
+    lab: &LabResults,
+    cal: &Calibration,
+    m: &Method,
+    best: &super::Iterate,
+    rows: &[RunRecord],
+    o: &Options,
+) -> String {
+    let t = &cal.targets;
+    let tol = &m.tolerances;
+    let mut s = String::new();
+    s.push_str("# Calibration report\n\n");
+    s.push_str(&format!(
+        "Scene `{}`, lab file `{}`, resolution scale {}, pressures {:?} MPa.\n\n",
+        scene_path.display(),
+        lab.file.display(),
+        o.resolution,
+        t.pressures_mpa
+    ));
+    s.push_str("## Targets\n\n| target | lab | tolerance |\n|---|---|---|\n");
+    s.push_str(&format!(
+        "| mean E (GPa) | {:.3} | ±{:.0} % |\n",
+        t.e_mean_gpa,
+        tol.e * 100.0
+    ));
+    s.push_str(&format!(
+        "| q–σ3 intercept (MPa) | {:.3} | ±{:.0} % |\n",
+        t.intercept_mpa,
+        tol.intercept * 100.0
+    ));
+    s.push_str(&format!(
+        "| q–σ3 slope | {:.4} | ±{:.0} % |\n",
+        t.slope,
+        tol.slope * 100.0
+    ));
+    s.push_str(&format!(
+        "| tensile : shear cracks | {:.3} | [{:.3}, {:.3}] |\n\n",
+        t.crack_ratio,
+        t.crack_ratio * tol.ratio_band.0,
+        t.crack_ratio * tol.ratio_band.1
+    ));
+    s.push_str("## Method\n\nA one-factor design (the start point; +20 % on the modulus, σ̄c and c̄/σ̄c; +10° on φ̄) gives the initial Jacobian; then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds; the E row is exact (E ∝ modulus).\n\n");
+    s.push_str(&format!(
+        "## Iterations\n\n{}\n\n| iteration | E_c (GPa) | σ̄c (MPa) | c̄/σ̄c | φ̄ (°) | r_E | r_intercept | r_slope | ln(ratio/target) | within tolerance |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        if cal.outcome.converged {
+            "Converged."
+        } else {
+            "Not converged within --max-iterations: the calibrated scene is the best iterate (smallest scaled residual)."
+        }
+    ));
+    for it in &cal.outcome.iterates {
+        s.push_str(&format!(
+            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {} |\n",
+            it.iteration,
+            it.x[0],
+            it.x[1],
+            it.x[2],
+            it.x[3],
+            it.r[0],
+            it.r[1],
+            it.r[2],
+            it.r[3],
+            if it.converged { "yes" } else { "no" }
+        ));
+    }
+    s.push_str(&format!(
+        "\nCalibrated (iteration {}): E_c = {:.4} GPa, σ̄c = {:.4} MPa, c̄/σ̄c = {:.4}, φ̄ = {:.3}° → `calibrated.toml`.\n\n",
+        best.iteration, best.x[0], best.x[1], best.x[2], best.x[3]
+    ));
+    if let Some(row) = rows.iter().find(|r| r.job.params.to_vec() == best.x) {
+        s.push_str("| σ3 (MPa) | q_peak (MPa) | lab q_peak | E (GPa) | lab E | ν | tensile | shear |\n|---|---|---|---|---|---|---|---|\n");
+        for (k, p) in row.job.per.iter().enumerate() {
+            s.push_str(&format!(
+                "| {} | {:.3} | {:.3} | {:.3} | {:.3} | {:.3} | {} | {} |\n",
+                p.sigma3_mpa,
+                p.q_peak_mpa,
+                t.q_peak_mpa[k],
+                p.e_gpa,
+                t.e_gpa[k],
+                p.nu,
+                p.tensile,
+                p.shear
+            ));
+        }
+        s.push('\n');
+    }
+    let total: f64 = rows.iter().map(|r| r.job.wall_time_s).sum();
+    s.push_str(&format!(
+        "## Runs\n\n{} evaluations recorded in `runs.csv` ({:.1} s of run wall time in all); this call ran {} and reused {}; its wall time {:.1} s.\n",
+        rows.len(),
+        total,
+        cal.runs_made,
+        cal.runs_reused,
+        cal.wall_time_s
+    ));
+    s
+}
