@@ -1,0 +1,263 @@
+//! The calibration: the Broyden/Newton core on a synthetic model with a known answer (no DEM),
+//! `apply` on a scene, and on a tiny DEM scene: resume without re-running, emit → run → collect
+//! giving the rows an in-process calibration gives, the calibrated scene reading back with the
+//! input's comments.
+use demae::calibrate::{
+    apply, design, driver, solve, Method, Params, Point, Tolerances, Vector, N,
+};
+use demae::scene::Scene;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// A synthetic response: linear in places, mildly nonlinear (powers, products, a logarithm) in
+/// others, with its root at X_STAR; residual 0 is exactly c·x₀ − 1, like E.
+const X_STAR: Vector = [20.0, 10.0, 2.0, 30.0];
+fn model(x: &Vector) -> Vector {
+    [
+        x[0] / 20.0 - 1.0,
+        (x[1] / 10.0).powf(1.1) * (1.0 + 0.2 * (x[3] - 30.0) / 30.0) - 1.0
+            + 0.05 * (x[0] / 20.0 - 1.0),
+        (x[3] / 30.0) * (1.0 + 0.1 * (x[2] / 2.0 - 1.0)) - 1.0,
+        (x[2] / 2.0).ln() - 0.3 * (x[1] / 10.0).ln(),
+    ]
+}
+
+#[test]
+fn broyden_newton_finds_the_known_root_of_a_synthetic_model() {
+    let x0 = [14.4, 14.7, 0.63, 5.0];
+    let m = Method {
+        max_iterations: 12,
+        ..Default::default()
+    };
+    let mut evaluations = 0;
+    let out = solve(&x0, &m, |pts: &[Point]| {
+        evaluations += pts.len();
+        Ok(Some(pts.iter().map(|p| model(&p.x)).collect()))
+    })
+    .unwrap();
+    assert!(out.converged, "not converged: {:#?}", out.iterates);
+    let last = out.iterates.last().unwrap();
+    assert!(last.iteration <= 8, "{} steps", last.iteration);
+    assert!(m.tolerances.met(&last.r));
+    for k in 0..N {
+        let rel = (last.x[k] - X_STAR[k]).abs() / X_STAR[k];
+        assert!(rel < 0.1, "parameter {k}: {} vs {}", last.x[k], X_STAR[k]);
+    }
+    assert_eq!(evaluations, 5 + last.iteration);
+    // every step stays in the bounds and changes a positive parameter by at most ×2, φ̄ by ≤ 15°
+    for w in out.iterates.windows(2) {
+        let (a, b) = (&w[0].x, &w[1].x);
+        for k in 0..3 {
+            assert!(b[k] <= 2.0 * a[k] + 1e-12 && b[k] >= a[k] / 2.0 - 1e-12);
+        }
+        assert!((b[3] - a[3]).abs() <= 15.0 + 1e-12 && (0.0..=60.0).contains(&b[3]));
+        assert!((0.3..=5.0).contains(&b[2]));
+    }
+    // the exact E row: one step puts x₀ on its root whatever the other residuals do
+    assert!((out.iterates[1].x[0] - 20.0).abs() < 1e-9);
+}
+
+#[test]
+fn an_evaluator_without_results_leaves_the_iteration_pending() {
+    let x0 = [14.4, 14.7, 0.63, 5.0];
+    let m = Method::default();
+    let out = solve(&x0, &m, |_pts: &[Point]| Ok(None)).unwrap();
+    assert!(out.pending && out.iterates.is_empty());
+    let d = design(&x0, &m);
+    assert_eq!(d.len(), 5);
+    assert_eq!(d[4].x[3], 15.0);
+    assert!((d[1].x[0] - 14.4 * 1.2).abs() < 1e-12);
+    // the default crack band is [2, 2.5] around 2.25
+    let t = Tolerances::default();
+    assert!(t.met(&[0.0, 0.0, 0.0, (2.01f64 / 2.25).ln()]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, (1.99f64 / 2.25).ln()]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, (2.51f64 / 2.25).ln()]));
+    assert!(!t.met(&[0.051, 0.0, 0.0, 0.0]));
+}
+
+#[test]
+fn apply_changes_exactly_the_calibrated_fields() {
+    let scene = Scene::from_file(Path::new("specimens/argillaceous-sandstone.toml")).unwrap();
+    let same = apply(&Params::from_scene(&scene), &scene);
+    assert_eq!(same.contact.modulus, scene.contact.modulus);
+    assert_eq!(same.bond.modulus, scene.bond.modulus);
+    assert_eq!(same.bond.tensile_strength, scene.bond.tensile_strength);
+    assert_eq!(same.bond.cohesion, scene.bond.cohesion);
+    let p = Params {
+        modulus_gpa: 28.8,
+        tensile_mpa: 20.0,
+        cohesion_ratio: 2.0,
+        friction_angle_deg: 30.0,
+    };
+    let mut s = apply(&p, &scene);
+    let rel = |a: f64, b: f64| ((a - b) / b).abs() < 1e-12;
+    assert!(rel(s.contact.modulus, 28.8e9));
+    assert!(rel(
+        s.bond.modulus / s.contact.modulus,
+        scene.bond.modulus / scene.contact.modulus
+    ));
+    assert!(rel(s.bond.tensile_strength.0, 20e6));
+    assert!(rel(s.bond.tensile_strength.1, 3.6e6 * 20.0 / 14.7));
+    assert!(rel(s.bond.cohesion.0, 40e6));
+    assert!(rel(s.bond.cohesion.1, 2.4e6 * 40.0 / 9.2));
+    assert!(rel(s.bond.friction_angle.unwrap(), 30f64.to_radians()));
+    // nothing else changed
+    s.contact.modulus = scene.contact.modulus;
+    s.bond.modulus = scene.bond.modulus;
+    s.bond.tensile_strength = scene.bond.tensile_strength;
+    s.bond.cohesion = scene.bond.cohesion;
+    s.bond.friction_angle = scene.bond.friction_angle;
+    assert_eq!(
+        serde_json::to_value(&s).unwrap(),
+        serde_json::to_value(&scene).unwrap()
+    );
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("demae-cal-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// φ24×40 mm, R_min 1.5 mm (~250 spheres), 0.4 % strain limit, and a made-up two-pressure lab
+/// file (0 and 2 MPa: the unconfined test builds no membrane, so it is quick).
+fn tiny_scene(dir: &Path) -> PathBuf {
+    let text = std::fs::read_to_string("specimens/argillaceous-sandstone.toml")
+        .unwrap()
+        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
+        .replace("height_mm = 100.0", "height_mm = 40.0")
+        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+        .replace("record_every = 50", "record_every = 20")
+        .replace("strain_limit = 0.02 ", "strain_limit = 0.004")
+        .replace(
+            "results_csv = \"argillaceous-sandstone.lab.csv\"",
+            "results_csv = \"lab.csv\"",
+        )
+        .replace(
+            "array = \"../sensors/paper-six.toml\"",
+            &format!(
+                "array = \"{}/sensors/paper-six.toml\"",
+                env!("CARGO_MANIFEST_DIR")
+            ),
+        );
+    std::fs::write(
+        dir.join("lab.csv"),
+        "# made up for the test\nspecimen,sigma3_mpa,q_peak_mpa,e_gpa,nu\nA,0,17.0,20.0,0.2\nB,2.0,21.0,20.5,0.2\n",
+    )
+    .unwrap();
+    let p = dir.join("tiny.toml");
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// runs.csv without the wall-time column.
+fn rows(dir: &Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join("runs.csv"))
+        .unwrap()
+        .lines()
+        .map(|l| l.rsplit_once(',').unwrap().0.to_string())
+        .collect()
+}
+
+#[test]
+fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
+    let d = tmp("tiny");
+    let scene = tiny_scene(&d);
+    let a = d.join("in-process");
+    let mut o = driver::Options::new(a.clone());
+    o.resolution = 1.0;
+    o.max_iterations = 0;
+    o.jobs = 2;
+    let t0 = std::time::Instant::now();
+    let c1 = driver::calibrate(&scene, &o).unwrap();
+    let first = t0.elapsed().as_secs_f64();
+    assert_eq!((c1.runs_made, c1.runs_reused), (5, 0));
+    assert!(!c1.outcome.pending);
+    let rows1 = rows(&a);
+    assert_eq!(rows1.len(), 6, "{rows1:?}");
+    let toml1 = std::fs::read_to_string(a.join("calibrated.toml")).unwrap();
+    assert!(std::fs::read_to_string(a.join("calibration.md"))
+        .unwrap()
+        .contains("| 0 | 14.4000 |"));
+
+    // (c) the same folder again: nothing is run, the same outputs
+    let t1 = std::time::Instant::now();
+    let c2 = driver::calibrate(&scene, &o).unwrap();
+    assert_eq!((c2.runs_made, c2.runs_reused), (0, 5));
+    assert!(t1.elapsed().as_secs_f64() < first / 2.0);
+    assert_eq!(rows(&a), rows1);
+    assert_eq!(
+        std::fs::read_to_string(a.join("calibrated.toml")).unwrap(),
+        toml1
+    );
+
+    // (e) calibrated.toml reads as a scene with the best iterate's values and keeps the comments
+    let cal = Scene::from_file(&a.join("calibrated.toml")).unwrap();
+    let base = Scene::from_file(&scene).unwrap();
+    let best = c1.outcome.best(&Tolerances::default()).unwrap();
+    let want = apply(&Params::from_vec(best.x), &base);
+    let rel = |x: f64, y: f64| ((x - y) / y).abs() < 1e-12;
+    assert!(rel(cal.contact.modulus, want.contact.modulus));
+    assert!(rel(cal.bond.modulus, want.bond.modulus));
+    assert!(rel(
+        cal.bond.tensile_strength.0,
+        want.bond.tensile_strength.0
+    ));
+    assert!(rel(cal.bond.cohesion.1, want.bond.cohesion.1));
+    assert!(cal.bond.friction_angle.is_some());
+    assert_eq!(cal.lab.as_ref().unwrap().cores.len(), 2);
+    let input = std::fs::read_to_string(&scene).unwrap();
+    for line in input.lines() {
+        if let Some(h) = line.find('#') {
+            let comment = &line[h..];
+            if !comment.starts_with("# friction_angle_deg") {
+                assert!(toml1.contains(comment), "comment lost: {comment}");
+            }
+        }
+    }
+    assert!(toml1.contains("friction_angle_deg = 0.0 "));
+    assert!(toml1.contains("# [ours] bond friction angle φ̄"));
+
+    // (d) emit → run each line → collect: the same rows as in-process
+    let b = d.join("jobs");
+    let exe = env!("CARGO_BIN_EXE_demae");
+    let cal_cmd = |extra: &str| {
+        let st = Command::new(exe)
+            .arg("calibrate")
+            .arg(&scene)
+            .args(["--resolution", "1", "--max-iterations", "0", "--quiet"])
+            .arg("--out")
+            .arg(&b)
+            .arg(extra)
+            .status()
+            .unwrap();
+        assert!(st.success());
+    };
+    cal_cmd("--emit-jobs");
+    let jobs = std::fs::read_to_string(b.join("jobs.txt")).unwrap();
+    let lines: Vec<&str> = jobs.lines().collect();
+    assert_eq!(lines.len(), 5);
+    assert!(!b.join("calibrated.toml").exists());
+    for pair in lines.chunks(2) {
+        let kids: Vec<_> = pair
+            .iter()
+            .map(|l| Command::new("sh").arg("-c").arg(l).spawn().unwrap())
+            .collect();
+        for mut k in kids {
+            assert!(k.wait().unwrap().success());
+        }
+    }
+    cal_cmd("--collect");
+    assert_eq!(rows(&b), rows1);
+    assert!(b.join("calibrated.toml").exists());
+    // a bad flag is refused with its name and value
+    let out = Command::new(exe)
+        .arg("calibrate")
+        .arg(&scene)
+        .args(["--out", d.join("bad").to_str().unwrap(), "--jobs", "0"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--jobs = 0"));
+}
