@@ -2,9 +2,7 @@
 //! `apply` on a scene, and on a tiny DEM scene: resume without re-running, emit → run → collect
 //! giving the rows an in-process calibration gives, the calibrated scene reading back with the
 //! input's comments.
-use demae::calibrate::{
-    apply, design, driver, solve, Method, Params, Point, Tolerances, Vector, N,
-};
+use demae::calibrate::{apply, design, driver, solve, Method, Params, Point, Tolerances, Vector};
 use demae::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -39,9 +37,9 @@ fn broyden_newton_finds_the_known_root_of_a_synthetic_model() {
     let last = out.iterates.last().unwrap();
     assert!(last.iteration <= 8, "{} steps", last.iteration);
     assert!(m.tolerances.met(&last.r));
-    for k in 0..N {
-        let rel = (last.x[k] - X_STAR[k]).abs() / X_STAR[k];
-        assert!(rel < 0.1, "parameter {k}: {} vs {}", last.x[k], X_STAR[k]);
+    for (k, (x, want)) in last.x.iter().zip(X_STAR).enumerate() {
+        let rel = (x - want).abs() / want;
+        assert!(rel < 0.1, "parameter {k}: {x} vs {want}");
     }
     assert_eq!(evaluations, 5 + last.iteration);
     // every step stays in the bounds and changes a positive parameter by at most ×2, φ̄ by ≤ 15°
