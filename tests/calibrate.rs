@@ -259,3 +259,30 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("--jobs = 0"));
 }
+
+#[test]
+fn scene_text_edits_keep_comments_and_insert_absent_keys() {
+    use demae::calibrate::scene_text::{float, set_key};
+    let text = "# top\n[bond]\nmodulus_gpa = 14.4   # [paper] E\n# friction_angle_deg = 30.0  # [ours] phi\ngap_ratio = 0.05\n\n[engine]\ndamping = 0.7\n";
+    let t = set_key(text, "bond", "modulus_gpa", &float(28.0));
+    assert!(t.contains("modulus_gpa = 28.0   # [paper] E\n"), "{t}");
+    let t = set_key(&t, "bond", "friction_angle_deg", &float(12.5));
+    assert!(
+        t.contains("\nfriction_angle_deg = 12.5  # [ours] phi\n"),
+        "{t}"
+    );
+    let t = set_key(&t, "bond", "cohesion_std_mpa", &float(1.25));
+    assert!(
+        t.contains("gap_ratio = 0.05\ncohesion_std_mpa = 1.25\n\n[engine]"),
+        "{t}"
+    );
+    let t = set_key(&t, "engine", "damping", &float(0.123456789));
+    assert!(
+        t.starts_with("# top\n") && t.ends_with("damping = 0.123456789\n"),
+        "{t}"
+    );
+    let t = set_key(&t, "cell", "platen_friction", &float(0.0));
+    assert!(t.ends_with("\n[cell]\nplaten_friction = 0.0\n"), "{t}");
+    let v: toml::Value = toml::from_str(&t).unwrap();
+    assert_eq!(v["bond"]["friction_angle_deg"].as_float(), Some(12.5));
+}

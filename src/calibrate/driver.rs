@@ -433,6 +433,22 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
                 hash
             )));
         }
+    } else {
+        // the hash is on record from the first call on, so that a killed calibration's folder
+        // is not taken for another scene's
+        let st = State {
+            scene_hash: hash.clone(),
+            scene: absolute(scene_path),
+            resolution: o.resolution,
+            targets: targets.clone(),
+            outcome: Outcome {
+                iterates: Vec::new(),
+                jacobian: None,
+                converged: false,
+                pending: true,
+            },
+        };
+        save(&state_path, &to_json(&st)?)?;
     }
     let store = Store::load(o.out.join("runs.csv"), &targets.pressures_mpa)?;
     let store = Mutex::new(store);
