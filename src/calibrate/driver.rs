@@ -732,6 +732,12 @@ pub fn calibrated_text(
     if let Some(a) = parsed.sensors.as_ref().and_then(|l| abs(&l.array)) {
         t = scene_text::set_key(&t, "sensors", "array", &scene_text::string(&a));
     }
+    let t = format!(
+        "# Calibrated by `demae calibrate` from {} (see calibration.md): [contact] and [bond]\n\
+         # modulus_gpa, [bond] tensile_strength_*, cohesion_* and friction_angle_deg are the\n\
+         # calibration's; the [paper]/[ours] tags on those lines are the input's. File paths made absolute.\n{t}",
+        scene_path.display()
+    );
     Scene::from_toml(&t, "calibrated.toml").map_err(|e| {
         CalibrateError::Invalid(format!("the calibrated scene does not read back: {e}"))
     })?;
