@@ -402,7 +402,8 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
         .with_resolution(o.resolution)
         .map_err(|e| CalibrateError::Invalid(format!("--resolution: {e}")))?;
     let lab = match (&o.lab, &base.lab) {
-        (Some(p), _) => LabResults::from_file(p)?,
+        (Some(p), _) => LabResults::from_file(p)
+            .map_err(|e| CalibrateError::Invalid(format!("--lab = {}: {e}", p.display())))?,
         (None, Some(l)) => l.clone(),
         (None, None) => {
             return Err(CalibrateError::Invalid(format!(
