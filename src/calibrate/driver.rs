@@ -382,6 +382,49 @@ fn absolute(p: &Path) -> PathBuf {
     })
 }
 
+/// Check that the folder's state (if any) belongs to this scene and lab file, or put this one's
+/// hash on record.
+fn open_state(
+    state_path: &Path,
+    hash: &str,
+    scene_path: &Path,
+    o: &Options,
+    targets: &Targets,
+) -> Result<(), CalibrateError> {
+    if state_path.exists() {
+        let st: State =
+            serde_json::from_str(&read(state_path)?).map_err(|e| CalibrateError::File {
+                path: state_path.display().to_string(),
+                message: e.to_string(),
+            })?;
+        if st.scene_hash != hash {
+            return Err(CalibrateError::Invalid(format!(
+                "--out {}: holds the calibration of another scene or lab file (hash {} ≠ {}); use another folder",
+                o.out.display(),
+                st.scene_hash,
+                hash
+            )));
+        }
+    } else {
+        // the hash is on record from the first call on, so that a killed calibration's folder
+        // is not taken for another scene's
+        let st = State {
+            scene_hash: hash.to_string(),
+            scene: absolute(scene_path),
+            resolution: o.resolution,
+            targets: targets.clone(),
+            outcome: Outcome {
+                iterates: Vec::new(),
+                jacobian: None,
+                converged: false,
+                pending: true,
+            },
+        };
+        save(state_path, &to_json(&st)?)?;
+    }
+    Ok(())
+}
+
 /// Calibrate the scene at `scene_path` (see the module doc and [`super::solve`]).
 pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, CalibrateError> {
     let t0 = Instant::now();
@@ -420,37 +463,7 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
     ));
     mkdir(&o.out)?;
     let state_path = o.out.join("state.json");
-    if state_path.exists() {
-        let st: State =
-            serde_json::from_str(&read(&state_path)?).map_err(|e| CalibrateError::File {
-                path: state_path.display().to_string(),
-                message: e.to_string(),
-            })?;
-        if st.scene_hash != hash {
-            return Err(CalibrateError::Invalid(format!(
-                "--out {}: holds the calibration of another scene or lab file (hash {} ≠ {}); use another folder",
-                o.out.display(),
-                st.scene_hash,
-                hash
-            )));
-        }
-    } else {
-        // the hash is on record from the first call on, so that a killed calibration's folder
-        // is not taken for another scene's
-        let st = State {
-            scene_hash: hash.clone(),
-            scene: absolute(scene_path),
-            resolution: o.resolution,
-            targets: targets.clone(),
-            outcome: Outcome {
-                iterates: Vec::new(),
-                jacobian: None,
-                converged: false,
-                pending: true,
-            },
-        };
-        save(&state_path, &to_json(&st)?)?;
-    }
+    open_state(&state_path, &hash, scene_path, o, &targets)?;
     let store = Store::load(o.out.join("runs.csv"), &targets.pressures_mpa)?;
     let store = Mutex::new(store);
     if o.collect {
