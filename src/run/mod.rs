@@ -264,12 +264,14 @@ pub fn run_test(
         }
         None => None,
     };
+    // the array is read once, before the test, so that a bad file fails before the long run
+    let array = match &scene.sensors {
+        Some(s) => Some(sensors::load_array(scene, &s.array)?),
+        None => None,
+    };
     let mcap = match (&scene.output.mcap, dir) {
         (Some(settings), Some(d)) => {
-            let glyphs = match &scene.sensors {
-                Some(s) => sensor_glyphs(scene, &s.array)?,
-                None => Vec::new(),
-            };
+            let glyphs = array.as_ref().map_or_else(Vec::new, sensor_glyphs);
             Some(
                 McapObserver::create(
                     &d.join("run.mcap"),
@@ -332,10 +334,15 @@ pub fn run_test(
             wall_time_fraction: wall / s.wall_time_s.max(1e-9),
         }
     });
-    let sensors = match (&scene.sensors, &ae) {
-        (Some(settings), Some(a)) => {
-            Some(sensors::apply(scene, settings, &a.catalogue, s, porosity)?)
-        }
+    let sensors = match (&scene.sensors, &array, &ae) {
+        (Some(settings), Some(array), Some(a)) => Some(sensors::apply(
+            scene,
+            settings,
+            array,
+            &a.catalogue,
+            s,
+            porosity,
+        )?),
         _ => None,
     };
     let end_time = out.records.last().map_or(0.0, |r| r.time_s);
@@ -357,9 +364,8 @@ pub fn run_test(
 }
 
 /// The sensors of the array as MCAP glyphs.
-fn sensor_glyphs(scene: &Scene, array: &Path) -> Result<Vec<SensorGlyph>, RunError> {
-    let array = sensors::load_array(scene, array)?;
-    Ok(array
+fn sensor_glyphs(array: &crate::sensors::SensorArray) -> Vec<SensorGlyph> {
+    array
         .sensors
         .iter()
         .map(|s| SensorGlyph {
@@ -368,5 +374,5 @@ fn sensor_glyphs(scene: &Scene, array: &Path) -> Result<Vec<SensorGlyph>, RunErr
             normal: [s.normal.x, s.normal.y, s.normal.z],
             diameter: 8e-3,
         })
-        .collect())
+        .collect()
 }

@@ -33,13 +33,13 @@ pub fn load_array(scene: &Scene, path: &Path) -> Result<SensorArray, RunError> {
 pub fn apply(
     scene: &Scene,
     settings: &SensorSettings,
+    array: &SensorArray,
     cat: &AeCatalogue,
     s: &TestSummary,
     porosity: f64,
 ) -> Result<SensorResults, RunError> {
     let err = |e: &dyn std::fmt::Display| RunError::Sensors(e.to_string());
     let spec = Specimen::from_mm(scene.radius * 1e3, scene.height * 1e3).map_err(|e| err(&e))?;
-    let array = load_array(scene, &settings.array)?;
     let rho = scene.density * (1.0 - porosity);
     let (vp, vp_source) = match settings.vp {
         Some(v) => (
@@ -89,7 +89,7 @@ pub fn apply(
     };
     let report = process_catalogue(
         &events,
-        &array,
+        array,
         &synth,
         &LocateConfig::new(vp, spec),
         LocationVelocity::Configured,
