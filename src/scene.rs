@@ -62,7 +62,17 @@ pub struct SpecimenSection {
     pub height_mm: f64,
     pub radius_min_mm: f64,
     pub radius_ratio: f64,
-    pub density_kg_m3: f64,
+    /// The particle density; or give `bulk_density_kg_m3` (one of the two).
+    #[serde(default)]
+    pub density_kg_m3: Option<f64>,
+    /// The specimen's bulk density: the particle density is then set from the pack's porosity.
+    #[serde(default)]
+    pub bulk_density_kg_m3: Option<f64>,
+    /// The contact modulus and stiffness ratio the pack is made with (absent: the [contact] ones).
+    #[serde(default)]
+    pub pack_modulus_gpa: Option<f64>,
+    #[serde(default)]
+    pub pack_stiffness_ratio: Option<f64>,
     #[serde(default = "f_one")]
     pub resolution_scale: f64,
     #[serde(default = "pack_stress")]
@@ -401,7 +411,15 @@ pub struct Scene {
     /// R_min after the resolution scale [m].
     pub rmin: f64,
     pub ratio: f64,
+    /// Particle density the pack is made with [kg/m³] (with `bulk_density`: that over
+    /// 1 − `porosity_guess`, corrected once the pack's porosity is known).
     pub density: f64,
+    /// Target bulk density [kg/m³]: the particle density becomes bulk / (1 − pack porosity).
+    pub bulk_density: Option<f64>,
+    /// The contact modulus [Pa] and stiffness ratio the pack is made with (None: the contact
+    /// model's). A calibration pins them, so that every run it makes has the same pack.
+    pub pack_modulus: Option<f64>,
+    pub pack_stiffness_ratio: Option<f64>,
     pub resolution_scale: f64,
     pub pack_stress: f64,
     pub porosity_guess: f64,
@@ -674,6 +692,28 @@ impl Scene {
                 None => None,
             };
         let output = output_settings(&f.output, path)?;
+        let (density, bulk_density) = match (s.density_kg_m3, s.bulk_density_kg_m3) {
+            (Some(d), None) => (pos("specimen.density_kg_m3", d)?, None),
+            (None, Some(b)) => {
+                let b = pos("specimen.bulk_density_kg_m3", b)?;
+                (b / (1.0 - s.porosity_guess), Some(b))
+            }
+            (Some(d), Some(_)) => {
+                return Err(bad(
+                    "specimen.density_kg_m3",
+                    d,
+                    "give the particle density or specimen.bulk_density_kg_m3, not both",
+                ))
+            }
+            (None, None) => {
+                return Err(SceneError::Invalid {
+                    path: path.to_string(),
+                    key: "specimen.density_kg_m3".into(),
+                    value: "(missing)".into(),
+                    why: "give the particle density, or specimen.bulk_density_kg_m3 for the specimen's bulk density".into(),
+                })
+            }
+        };
         Ok(Scene {
             name: f.name.clone(),
             seed: f.seed,
@@ -681,7 +721,16 @@ impl Scene {
             height: h * 1e-3,
             rmin: rmin * scale * 1e-3,
             ratio: s.radius_ratio,
-            density: pos("specimen.density_kg_m3", s.density_kg_m3)?,
+            density,
+            bulk_density,
+            pack_modulus: s
+                .pack_modulus_gpa
+                .map(|v| pos("specimen.pack_modulus_gpa", v).map(|v| v * 1e9))
+                .transpose()?,
+            pack_stiffness_ratio: s
+                .pack_stiffness_ratio
+                .map(|v| pos("specimen.pack_stiffness_ratio", v))
+                .transpose()?,
             resolution_scale: scale,
             pack_stress: pos("specimen.pack_stress_mpa", s.pack_stress_mpa)? * 1e6,
             porosity_guess: s.porosity_guess,
@@ -757,8 +806,10 @@ impl Scene {
             rmin: self.rmin,
             ratio: self.ratio,
             density: self.density,
-            modulus: self.contact.modulus,
-            stiffness_ratio: self.contact.stiffness_ratio,
+            modulus: self.pack_modulus.unwrap_or(self.contact.modulus),
+            stiffness_ratio: self
+                .pack_stiffness_ratio
+                .unwrap_or(self.contact.stiffness_ratio),
             porosity_guess: self.porosity_guess,
             target_stress: self.pack_stress,
             seed: self.seed,

@@ -47,6 +47,13 @@ impl Particles {
         (self.pos.len() - 1) as u32
     }
 
+    /// Multiply every density by `k` (masses and inertias by `k`; positions, radii and
+    /// velocities unchanged).
+    pub fn scale_density(&mut self, k: f64) {
+        self.mass.iter_mut().for_each(|m| *m *= k);
+        self.inertia.iter_mut().for_each(|i| *i *= k);
+    }
+
     /// Renumber the particles along a space-filling order of cells of edge `cell` [m] (z, then y,
     /// then x), so that particles close in space are close in memory: every pass of the step then
     /// reads neighbours from cache. Returns the permutation (new index → old index).

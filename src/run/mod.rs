@@ -196,13 +196,24 @@ fn emit(opts: &RunOptions, ev: &RunEvent) {
 pub fn build_specimen(scene: &Scene, opts: &RunOptions) -> Result<Specimen, RunError> {
     let t0 = std::time::Instant::now();
     let spec = scene.pack_spec();
-    let (particles, pack, cached) = match &opts.cache {
+    let (mut particles, mut pack, cached) = match &opts.cache {
         Some(dir) => cached_pack(&spec, dir, opts.threads),
         None => crate::specimen::pack::cylinder_pack(&spec, opts.threads)
             .map(|(p, r)| (p, r, false))
             .map_err(anyhow::Error::from),
     }
     .map_err(|e| RunError::Specimen(format!("{e:#}")))?;
+    // the spheres' density: the scene's, or that which gives its bulk density at this porosity
+    let rho = match scene.bulk_density {
+        Some(b) => {
+            let rho = b / (1.0 - pack.porosity);
+            particles.scale_density(rho / spec.density);
+            rho
+        }
+        None => spec.density,
+    };
+    pack.particle_density_kg_m3 = rho;
+    pack.bulk_density_kg_m3 = rho * (1.0 - pack.porosity);
     let bonds = install_bonds(
         &particles,
         &scene.bond,
@@ -250,13 +261,13 @@ pub fn run_test(
     dir: Option<&Path>,
 ) -> Result<TestResults, RunError> {
     let confinement = make_confinement(scene, s3)?;
-    let porosity = specimen.pack.porosity;
+    let bulk_density = specimen.pack.bulk_density_kg_m3;
     let ae = match &scene.ae {
         Some(a) => {
             let mut cfg = AeConfig::new(ShearWaveSpeed::Elastic {
                 young_pa: a.shear_wave_young,
                 poisson: a.shear_wave_poisson,
-                density_kg_m3: scene.density * (1.0 - porosity),
+                density_kg_m3: bulk_density,
             });
             cfg.crack_speed_fraction = a.crack_speed_fraction;
             cfg.mw_constant = a.mw_constant;
@@ -341,7 +352,7 @@ pub fn run_test(
             array,
             &a.catalogue,
             s,
-            porosity,
+            bulk_density,
         )?),
         _ => None,
     };

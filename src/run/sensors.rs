@@ -36,11 +36,11 @@ pub fn apply(
     array: &SensorArray,
     cat: &AeCatalogue,
     s: &TestSummary,
-    porosity: f64,
+    bulk_density: f64,
 ) -> Result<SensorResults, RunError> {
     let err = |e: &dyn std::fmt::Display| RunError::Sensors(e.to_string());
     let spec = Specimen::from_mm(scene.radius * 1e3, scene.height * 1e3).map_err(|e| err(&e))?;
-    let rho = scene.density * (1.0 - porosity);
+    let rho = bulk_density;
     let (vp, vp_source) = match settings.vp {
         Some(v) => (
             v,

@@ -68,7 +68,10 @@ pub fn cached_pack(
             .collect(),
     };
     std::fs::create_dir_all(dir)?;
-    let tmp = path.with_extension("json.tmp");
+    // a name of this process and call: two runs packing the same spec at once do not share it
+    static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let tmp = path.with_extension(format!("json.tmp.{}.{n}", std::process::id()));
     std::fs::write(&tmp, serde_json::to_vec(&c)?)?;
     std::fs::rename(&tmp, &path)?;
     // rebuild from the stored numbers so that a fresh pack and a cached one are bit-identical

@@ -129,6 +129,12 @@ pub struct PackReport {
     /// specimen has none).
     #[serde(default)]
     pub porosity_skin_core: Vec<f64>,
+    /// The spheres' density and the specimen's bulk density (their mass over the cylinder's
+    /// volume) [kg/m³], as the run uses them (0 in caches older than these fields).
+    #[serde(default)]
+    pub particle_density_kg_m3: f64,
+    #[serde(default)]
+    pub bulk_density_kg_m3: f64,
     /// Spheres with fewer than 3 contacts.
     pub floaters: usize,
     /// Isotropic stress on the mould at the end [Pa].
@@ -581,6 +587,8 @@ fn pack_report(
         porosity_by_height: zs.iter().map(|s| 1.0 - s / (vol / 5.0)).collect(),
         porosity_by_radius: rs.iter().map(|s| 1.0 - s / (vol / 4.0)).collect(),
         porosity_skin_core,
+        particle_density_kg_m3: spec.density,
+        bulk_density_kg_m3: spec.density * solid / vol,
         floaters: coord.iter().filter(|&&c| c < 3).count(),
         final_stress,
         steps,
