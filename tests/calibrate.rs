@@ -2,80 +2,136 @@
 //! `apply` on a scene, and on a tiny DEM scene: resume without re-running, emit → run → collect
 //! giving the rows an in-process calibration gives, the calibrated scene reading back with the
 //! input's comments.
-use demae::calibrate::{apply, design, driver, solve, Method, Params, Point, Tolerances, Vector};
+use demae::calibrate::{
+    apply, design, driver, solve, Method, Params, Point, Residuals, Tolerances, Vector,
+};
 use demae::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-/// A synthetic response: linear in places, mildly nonlinear (powers, products, a logarithm) in
-/// others, with its root at X_STAR; residual 0 is exactly c·x₀ − 1, like E.
-const X_STAR: Vector = [20.0, 10.0, 2.0, 30.0];
-fn model(x: &Vector) -> Vector {
-    [
-        x[0] / 20.0 - 1.0,
+/// A synthetic response of the six parameters (E_c, σ̄c, c̄/σ̄c, φ̄, κ, μ): linear in places,
+/// mildly nonlinear (powers, products, logarithms) in others, with a root at X_STAR (with six
+/// parameters and five residuals the roots form a curve through it); residual 0 is exactly
+/// proportional to x₀ (like E to the modulus), and depends on κ as E does.
+const X_STAR: Vector = [20.0, 10.0, 2.0, 30.0, 3.0, 0.8];
+fn model(x: &Vector) -> Residuals {
+    let r = [
+        x[0] / 20.0 * (1.0 - 0.1 * (x[4] / 3.0 - 1.0)) - 1.0,
         (x[1] / 10.0).powf(1.1) * (1.0 + 0.2 * (x[3] - 30.0) / 30.0) - 1.0
             + 0.05 * (x[0] / 20.0 - 1.0),
-        (x[3] / 30.0) * (1.0 + 0.1 * (x[2] / 2.0 - 1.0)) - 1.0,
-        (x[2] / 2.0).ln() - 0.3 * (x[1] / 10.0).ln(),
-    ]
+        (x[3] / 30.0) * (1.0 + 0.1 * (x[2] / 2.0 - 1.0)) * (x[5] / 0.8).sqrt() - 1.0,
+        (x[2] / 2.0).ln() - 0.3 * (x[1] / 10.0).ln() - 0.2 * (x[5] / 0.8).ln(),
+        0.05 * (x[4] / 3.0).ln(),
+    ];
+    // the checked-only entries, as the worst per-pressure errors would be: a line's level and
+    // slope errors combined, and E's
+    let worst_q = (r[1].abs() + 0.5 * r[2].abs()).max(r[1].abs());
+    [r[0], r[1], r[2], r[3], r[4], worst_q, r[0].abs()]
 }
 
 #[test]
-fn broyden_newton_finds_the_known_root_of_a_synthetic_model() {
-    let x0 = [14.4, 14.7, 0.63, 5.0];
+fn broyden_newton_finds_a_root_of_a_synthetic_model() {
+    assert!(model(&X_STAR).iter().all(|r| r.abs() < 1e-12));
+    let x0 = [14.4, 14.7, 0.63, 5.0, 2.5, 0.55];
     let m = Method {
         max_iterations: 12,
         ..Default::default()
     };
     let mut evaluations = 0;
-    let out = solve(&x0, &m, |pts: &[Point]| {
+    let out = solve(&x0, &m, None, |pts: &[Point]| {
         evaluations += pts.len();
         Ok(Some(pts.iter().map(|p| model(&p.x)).collect()))
     })
     .unwrap();
     assert!(out.converged, "not converged: {:#?}", out.iterates);
     let last = out.iterates.last().unwrap();
-    assert!(last.iteration <= 8, "{} steps", last.iteration);
+    assert!(last.iteration <= 10, "{} steps", last.iteration);
     assert!(m.tolerances.met(&last.r));
-    for (k, (x, want)) in last.x.iter().zip(X_STAR).enumerate() {
-        let rel = (x - want).abs() / want;
-        assert!(rel < 0.1, "parameter {k}: {x} vs {want}");
-    }
-    assert_eq!(evaluations, 5 + last.iteration);
+    assert_eq!(last.r, model(&last.x));
+    assert_eq!(evaluations, 7 + last.iteration);
     // every step stays in the bounds and changes a positive parameter by at most ×2, φ̄ by ≤ 15°
     for w in out.iterates.windows(2) {
         let (a, b) = (&w[0].x, &w[1].x);
-        for k in 0..3 {
+        for k in [0, 1, 2, 4, 5] {
             assert!(b[k] <= 2.0 * a[k] + 1e-12 && b[k] >= a[k] / 2.0 - 1e-12);
         }
         assert!((b[3] - a[3]).abs() <= 15.0 + 1e-12 && (0.0..=60.0).contains(&b[3]));
         assert!((0.3..=5.0).contains(&b[2]));
     }
-    // the exact E row: one step puts x₀ on its root whatever the other residuals do
-    assert!((out.iterates[1].x[0] - 20.0).abs() < 1e-9);
+    // the same from a given Jacobian (`--start`): no design, one evaluation per step
+    let jac = out.jacobian.unwrap();
+    let mut evaluations = 0;
+    let again = solve(&x0, &m, Some(&jac), |pts: &[Point]| {
+        evaluations += pts.len();
+        Ok(Some(pts.iter().map(|p| model(&p.x)).collect()))
+    })
+    .unwrap();
+    assert!(again.converged, "{:#?}", again.iterates);
+    assert_eq!(evaluations, 1 + again.iterates.last().unwrap().iteration);
+}
+
+/// A step that makes things worse is not taken: the next one starts from the best point.
+#[test]
+fn a_worse_step_is_not_taken() {
+    let x0 = [14.4, 14.7, 0.63, 5.0, 2.5, 0.55];
+    let m = Method {
+        max_iterations: 3,
+        ..Default::default()
+    };
+    let mut calls = 0;
+    // the design sees the smooth model; the first step is answered with a far worse residual
+    let out = solve(&x0, &m, None, |pts: &[Point]| {
+        calls += 1;
+        Ok(Some(
+            pts.iter()
+                .map(|p| if calls == 2 { [5.0; 7] } else { model(&p.x) })
+                .collect(),
+        ))
+    })
+    .unwrap();
+    let it = &out.iterates;
+    assert_eq!(it[1].r, [5.0; 7]);
+    // step 2 was taken from x₀, not from the bad point: it differs from x₀ by at most one
+    // clamped step (×2 / ±15°), which it would not from it[1] in general, and it is not it[1]
+    assert_ne!(it[2].x, it[1].x);
+    for k in [0, 1, 2, 4, 5] {
+        assert!(it[2].x[k] <= 2.0 * x0[k] + 1e-12 && it[2].x[k] >= x0[k] / 2.0 - 1e-12);
+    }
+    assert!((it[2].x[3] - x0[3]).abs() <= 15.0 + 1e-12);
+    let tol = Tolerances::default();
+    assert!(tol.scaled_norm(&it[2].r) < tol.scaled_norm(&it[1].r));
 }
 
 #[test]
 fn an_evaluator_without_results_leaves_the_iteration_pending() {
-    let x0 = [14.4, 14.7, 0.63, 5.0];
+    let x0 = [14.4, 14.7, 0.63, 5.0, 2.5, 0.55];
     let m = Method::default();
-    let out = solve(&x0, &m, |_pts: &[Point]| Ok(None)).unwrap();
+    let out = solve(&x0, &m, None, |_pts: &[Point]| Ok(None)).unwrap();
     assert!(out.pending && out.iterates.is_empty());
     let d = design(&x0, &m);
-    assert_eq!(d.len(), 5);
+    assert_eq!(d.len(), 7);
     assert_eq!(d[4].x[3], 15.0);
     assert!((d[1].x[0] - 14.4 * 1.2).abs() < 1e-12);
-    // the default crack band is [2, 2.5] around 2.25
+    assert!((d[5].x[4] - 2.5 * 1.4).abs() < 1e-12);
+    assert!((d[6].x[5] - 0.55 * 1.3).abs() < 1e-12);
+    // the default crack band is [2, 2.5] around 2.25; ν within 0.03
     let t = Tolerances::default();
-    assert!(t.met(&[0.0, 0.0, 0.0, (2.01f64 / 2.25).ln()]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, (1.99f64 / 2.25).ln()]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, (2.51f64 / 2.25).ln()]));
-    assert!(!t.met(&[0.051, 0.0, 0.0, 0.0]));
+    assert!(t.met(&[0.0, 0.0, 0.0, (2.01f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, (1.99f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, (2.51f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
+    assert!(!t.met(&[0.051, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
+    assert!(t.met(&[0.0, 0.0, 0.0, 0.0, -0.029, 0.0, 0.0]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.031, 0.0, 0.0]));
+    // every pressure's q_peak and E within 5 % of the lab mean at that σ3
+    assert!(t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.049, 0.049]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.051, 0.0]));
+    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.051]));
 }
 
 #[test]
 fn apply_changes_exactly_the_calibrated_fields() {
-    let scene = Scene::from_file(Path::new("specimens/argillaceous-sandstone.toml")).unwrap();
+    let scene =
+        Scene::from_file(Path::new("specimens/argillaceous-sandstone-table2.toml")).unwrap();
     let same = apply(&Params::from_scene(&scene), &scene);
     assert_eq!(same.contact.modulus, scene.contact.modulus);
     assert_eq!(same.bond.modulus, scene.bond.modulus);
@@ -86,6 +142,8 @@ fn apply_changes_exactly_the_calibrated_fields() {
         tensile_mpa: 20.0,
         cohesion_ratio: 2.0,
         friction_angle_deg: 30.0,
+        stiffness_ratio: 3.5,
+        friction: 0.9,
     };
     let mut s = apply(&p, &scene);
     let rel = |a: f64, b: f64| ((a - b) / b).abs() < 1e-12;
@@ -99,12 +157,27 @@ fn apply_changes_exactly_the_calibrated_fields() {
     assert!(rel(s.bond.cohesion.0, 40e6));
     assert!(rel(s.bond.cohesion.1, 2.4e6 * 40.0 / 9.2));
     assert!(rel(s.bond.friction_angle.unwrap(), 30f64.to_radians()));
+    assert!(rel(s.contact.stiffness_ratio, 3.5));
+    assert!(rel(
+        s.bond.stiffness_ratio,
+        scene.bond.stiffness_ratio * 3.5 / scene.contact.stiffness_ratio
+    ));
+    assert!(rel(s.contact.friction, 0.9));
     // nothing else changed
     s.contact.modulus = scene.contact.modulus;
     s.bond.modulus = scene.bond.modulus;
     s.bond.tensile_strength = scene.bond.tensile_strength;
     s.bond.cohesion = scene.bond.cohesion;
     s.bond.friction_angle = scene.bond.friction_angle;
+    s.contact.stiffness_ratio = scene.contact.stiffness_ratio;
+    s.bond.stiffness_ratio = scene.bond.stiffness_ratio;
+    s.contact.friction = scene.contact.friction;
+    // the pack is pinned to the input's stiffness (the same pack for every run)
+    assert_eq!(s.pack_modulus, Some(scene.contact.modulus));
+    assert_eq!(s.pack_stiffness_ratio, Some(scene.contact.stiffness_ratio));
+    assert_eq!(s.pack_spec(), scene.pack_spec());
+    s.pack_modulus = None;
+    s.pack_stiffness_ratio = None;
     assert_eq!(
         serde_json::to_value(&s).unwrap(),
         serde_json::to_value(&scene).unwrap()
@@ -121,7 +194,7 @@ fn tmp(name: &str) -> PathBuf {
 /// φ24×40 mm, R_min 1.5 mm (~250 spheres), 0.4 % strain limit, and a made-up two-pressure lab
 /// file (0 and 2 MPa: the unconfined test builds no membrane, so it is quick).
 fn tiny_scene(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone.toml")
+    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
         .unwrap()
         .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
         .replace("height_mm = 100.0", "height_mm = 40.0")
@@ -170,10 +243,10 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     let t0 = std::time::Instant::now();
     let c1 = driver::calibrate(&scene, &o).unwrap();
     let first = t0.elapsed().as_secs_f64();
-    assert_eq!((c1.runs_made, c1.runs_reused), (5, 0));
+    assert_eq!((c1.runs_made, c1.runs_reused), (7, 0));
     assert!(!c1.outcome.pending);
     let rows1 = rows(&a);
-    assert_eq!(rows1.len(), 6, "{rows1:?}");
+    assert_eq!(rows1.len(), 8, "{rows1:?}");
     let toml1 = std::fs::read_to_string(a.join("calibrated.toml")).unwrap();
     assert!(std::fs::read_to_string(a.join("calibration.md"))
         .unwrap()
@@ -182,7 +255,7 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     // (c) the same folder again: nothing is run, the same outputs
     let t1 = std::time::Instant::now();
     let c2 = driver::calibrate(&scene, &o).unwrap();
-    assert_eq!((c2.runs_made, c2.runs_reused), (0, 5));
+    assert_eq!((c2.runs_made, c2.runs_reused), (0, 7));
     assert!(t1.elapsed().as_secs_f64() < first / 2.0);
     assert_eq!(rows(&a), rows1);
     assert_eq!(
@@ -204,6 +277,12 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     ));
     assert!(rel(cal.bond.cohesion.1, want.bond.cohesion.1));
     assert!(cal.bond.friction_angle.is_some());
+    assert!(rel(
+        cal.contact.stiffness_ratio,
+        want.contact.stiffness_ratio
+    ));
+    assert!(rel(cal.bond.stiffness_ratio, want.bond.stiffness_ratio));
+    assert!(rel(cal.contact.friction, want.contact.friction));
     assert_eq!(cal.lab.as_ref().unwrap().cores.len(), 2);
     let input = std::fs::read_to_string(&scene).unwrap();
     for line in input.lines() {
@@ -216,6 +295,59 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     }
     assert!(toml1.contains("friction_angle_deg = 0.0 "));
     assert!(toml1.contains("# [ours] bond friction angle φ̄"));
+
+    // (f) the calibrated file, run by `demae triaxial`, gives exactly the numbers the calibration
+    // recorded for its best point (the scene evaluated is the text written, to the last bit)
+    assert_eq!(best.iteration, 0);
+    let run = d.join("triaxial");
+    let st = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(a.join("calibrated.toml"))
+        .args([
+            "--resolution",
+            "1",
+            "--no-ae",
+            "--quiet",
+            "--confining-mpa",
+            "0,2",
+        ])
+        .arg("--out")
+        .arg(&run)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let text = std::fs::read_to_string(a.join("runs.csv")).unwrap();
+    let mut rd = csv::Reader::from_reader(text.as_bytes());
+    let h = rd.headers().unwrap().clone();
+    let row = rd
+        .records()
+        .map(|r| r.unwrap())
+        .find(|r| &r[1] == "it0-base")
+        .unwrap();
+    let col = |name: &str| -> f64 {
+        row[h.iter().position(|x| x == name).unwrap()]
+            .parse()
+            .unwrap()
+    };
+    for (dir, p) in [("cp0", "0"), ("cp2", "2")] {
+        let sum: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(run.join(dir).join("summary.json")).unwrap(),
+        )
+        .unwrap();
+        let t = &sum["test"];
+        assert_eq!(
+            t["peak_deviatoric_mpa"].as_f64().unwrap(),
+            col(&format!("q_peak_mpa@{p}"))
+        );
+        assert_eq!(
+            t["young_modulus_gpa"].as_f64().unwrap(),
+            col(&format!("e_gpa@{p}"))
+        );
+        assert_eq!(
+            t["tensile_cracks"].as_f64().unwrap(),
+            col(&format!("tensile@{p}"))
+        );
+    }
 
     // (d) emit → run each line → collect: the same rows as in-process
     let b = d.join("jobs");
@@ -235,7 +367,7 @@ fn resume_reuses_runs_and_emitted_jobs_give_the_same_rows() {
     cal_cmd("--emit-jobs");
     let jobs = std::fs::read_to_string(b.join("jobs.txt")).unwrap();
     let lines: Vec<&str> = jobs.lines().collect();
-    assert_eq!(lines.len(), 5);
+    assert_eq!(lines.len(), 7);
     assert!(!b.join("calibrated.toml").exists());
     for pair in lines.chunks(2) {
         let kids: Vec<_> = pair
@@ -285,4 +417,67 @@ fn scene_text_edits_keep_comments_and_insert_absent_keys() {
     assert!(t.ends_with("\n[cell]\nplaten_friction = 0.0\n"), "{t}");
     let v: toml::Value = toml::from_str(&t).unwrap();
     assert_eq!(v["bond"]["friction_angle_deg"].as_float(), Some(12.5));
+}
+
+/// The residuals of a simulated set equal to the lab means (Table 1) are zero where they must
+/// be (the line through the same four points is the target line: 1e-12 is float rounding), and
+/// one pressure's q_peak 10 % high shows as the worst q error, 0.1.
+#[test]
+fn residuals_of_the_lab_means_themselves() {
+    use demae::calibrate::{residuals, PressureResult, Targets};
+    let lab =
+        demae::scene::LabResults::from_file(Path::new("specimens/argillaceous-sandstone.lab.csv"))
+            .unwrap();
+    let t = Targets::from_lab(&lab, None).unwrap();
+    assert_eq!(t.pressures_mpa, vec![0.5, 2.0, 4.0, 6.0]);
+    // Table 1 means (paper-targets.md): ν mean of the four means 0.20775
+    approx::assert_relative_eq!(t.nu, (0.215 + 0.196 + 0.207 + 0.213) / 4.0, epsilon = 1e-3);
+    let mut per: Vec<PressureResult> = (0..4)
+        .map(|k| PressureResult {
+            sigma3_mpa: t.pressures_mpa[k],
+            q_peak_mpa: t.q_peak_mpa[k],
+            e_gpa: t.e_gpa[k],
+            nu: t.nu,
+            tensile: 900,
+            shear: 400,
+        })
+        .collect();
+    let r = residuals(&per, &t).unwrap();
+    for (k, v) in r.iter().enumerate() {
+        let want = if k == 3 {
+            (3600.5f64 / 1600.5 / 2.25).ln() // (T + ½)/(S + ½) over the four tests
+        } else {
+            0.0
+        };
+        assert!((v - want).abs() < 1e-12, "r[{k}] = {v}, want {want}");
+    }
+    per[0].q_peak_mpa *= 1.1;
+    let r = residuals(&per, &t).unwrap();
+    assert!((r[5] - 0.1).abs() < 1e-12, "{r:?}");
+    assert!(!Tolerances::default().met(&r));
+}
+
+/// A parameter on its bound that the step pushes further is held, and the others take the
+/// step in its place: one residual depends on φ̄ (on its 60° bound) and on σ̄c; the least-norm
+/// step would move mostly φ̄, which the bound stops; held, σ̄c alone takes the whole step.
+#[test]
+fn a_parameter_held_at_its_bound_leaves_the_step_to_the_others() {
+    use demae::calibrate::{newton_step, Jacobian, M, N};
+    let mut m = Method::default();
+    m.bounds[3] = (0.0, 60.0);
+    // residual 1 depends on φ̄ (x[3]) and σ̄c (x[1])
+    let x: Vector = [30.0, 15.0, 1.3, 60.0, 3.2, 0.25];
+    let mut jac: Jacobian = [[0.0; N]; M];
+    // the other residuals (zero) depend on the other parameters only
+    for (i, k) in [(0, 0), (2, 2), (3, 4), (4, 5)] {
+        jac[i][k] = 1.0;
+    }
+    jac[1][3] = 0.01; // per degree
+    jac[1][1] = 0.01; // per MPa
+    let mut r = [0.0; M];
+    r[1] = -0.05; // wants φ̄ up (or σ̄c up)
+    let step = newton_step(&x, &r, &jac, &m);
+    assert_eq!(step[3], 60.0, "φ̄ stays on its bound");
+    // σ̄c alone closes the residual: Δσ̄c = 0.05 / 0.01 = 5 MPa (float rounding of an SVD: 1e-9)
+    assert!((step[1] - 20.0).abs() < 1e-9, "{step:?}");
 }

@@ -12,10 +12,10 @@
 
 use super::{
     apply, residuals, scene_text, solve, CalibrateError, Method, Outcome, Params, Point,
-    PressureResult, Targets, Vector, N,
+    PressureResult, Residuals, Targets, Vector, M, N,
 };
 use crate::output::files::save;
-use crate::run::{run_triaxial, RunOptions};
+use crate::run::{build_specimen, run_test, RunOptions};
 use crate::scene::{LabResults, Scene};
 use crate::units::Stress;
 use serde::{Deserialize, Serialize};
@@ -49,6 +49,8 @@ pub struct Options {
     pub collect: bool,
     /// The `demae` executable the emitted commands call.
     pub program: PathBuf,
+    /// An earlier calibration's folder: start from its best point with its Jacobian (no design).
+    pub start: Option<PathBuf>,
     pub progress: Option<Progress>,
 }
 
@@ -65,6 +67,7 @@ impl Options {
             emit_jobs: false,
             collect: false,
             program: PathBuf::from("demae"),
+            start: None,
             progress: None,
         }
     }
@@ -85,7 +88,7 @@ pub struct JobResult {
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunRecord {
     pub job: JobResult,
-    pub residuals: Vector,
+    pub residuals: Residuals,
 }
 
 /// What a calibration did.
@@ -105,16 +108,22 @@ pub struct Calibration {
 }
 
 /// One evaluation: the scene with `p` at `resolution`, at each of `pressures` [MPa], without
-/// the AE model, sensors, MCAP or files (the crack counts come from the procedure).
+/// the AE model, sensors, MCAP or files (the crack counts come from the procedure). The pack is
+/// read from (or written to) `cache`; with `parallel` > 1 the pressures run that many at a time,
+/// one thread each, on the same specimen (the results are those of one thread after another:
+/// a run's results do not depend on its thread count).
 pub fn evaluate(
-    base: &Scene,
+    scene: &Scene,
     p: &Params,
     pressures: &[f64],
     resolution: f64,
     threads: Option<usize>,
+    cache: Option<&Path>,
+    parallel: usize,
 ) -> Result<(Vec<PressureResult>, f64), CalibrateError> {
     let t0 = Instant::now();
-    let mut scene = apply(p, base)
+    let mut scene = scene
+        .clone()
         .with_resolution(resolution)
         .map_err(|e| CalibrateError::Invalid(format!("--resolution: {e}")))?;
     scene.confining = pressures.iter().map(|&s| Stress::from_mpa(s)).collect();
@@ -122,29 +131,48 @@ pub fn evaluate(
     scene.sensors = None;
     scene.output.mcap = None;
     scene.output.plots = false;
+    let parallel = parallel.clamp(1, pressures.len().max(1));
     let opts = RunOptions {
-        threads,
+        threads: if parallel > 1 { Some(1) } else { threads },
+        cache: cache.map(Path::to_path_buf),
         ..Default::default()
     };
-    let res = run_triaxial(&scene, &opts).map_err(|source| CalibrateError::Run {
+    let failed = |source| CalibrateError::Run {
         label: format!("{p:?}"),
         source,
-    })?;
-    let per = res
-        .tests
-        .iter()
-        .map(|t| {
-            let s = &t.output.summary;
-            PressureResult {
-                sigma3_mpa: t.confining.mpa(),
-                q_peak_mpa: s.peak_deviatoric_mpa,
-                e_gpa: s.young_modulus_gpa,
-                nu: s.poisson_ratio,
-                tensile: s.tensile_cracks,
-                shear: s.shear_cracks,
-            }
-        })
-        .collect();
+    };
+    let specimen = build_specimen(&scene, &opts).map_err(failed)?;
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let slots: Vec<Mutex<Option<Result<PressureResult, crate::run::RunError>>>> =
+        pressures.iter().map(|_| Mutex::new(None)).collect();
+    std::thread::scope(|sc| {
+        for _ in 0..parallel {
+            sc.spawn(|| loop {
+                let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
+                let Some(&s3) = pressures.get(i) else { return };
+                let res = run_test(&scene, &specimen, Stress::from_mpa(s3), &opts, None).map(|t| {
+                    let s = &t.output.summary;
+                    PressureResult {
+                        sigma3_mpa: s3,
+                        q_peak_mpa: s.peak_deviatoric_mpa,
+                        e_gpa: s.young_modulus_gpa,
+                        nu: s.poisson_ratio,
+                        tensile: s.tensile_cracks,
+                        shear: s.shear_cracks,
+                    }
+                });
+                *slots[i].lock().expect("slot") = Some(res);
+            });
+        }
+    });
+    let mut per = Vec::new();
+    for slot in slots {
+        match slot.into_inner().expect("slot") {
+            Some(Ok(r)) => per.push(r),
+            Some(Err(e)) => return Err(failed(e)),
+            None => unreachable!("every pressure ran"),
+        }
+    }
     Ok((per, t0.elapsed().as_secs_f64()))
 }
 
@@ -158,10 +186,13 @@ pub fn run_job(
     iteration: usize,
     label: &str,
     threads: Option<usize>,
+    cache: Option<&Path>,
     out: &Path,
 ) -> Result<JobResult, CalibrateError> {
+    let text = read(scene_path)?;
     let base = Scene::from_file(scene_path)?;
-    let (per, wall) = evaluate(&base, params, pressures, resolution, threads)?;
+    let scene = calibrated_scene(&text, scene_path, &base, params)?;
+    let (per, wall) = evaluate(&scene, params, pressures, resolution, threads, cache, 1)?;
     let job = JobResult {
         iteration,
         label: label.to_string(),
@@ -228,7 +259,15 @@ struct Store {
     rows: Vec<RunRecord>,
 }
 
-const RES_NAMES: [&str; N] = ["r_e", "r_intercept", "r_slope", "r_crack_ratio"];
+const RES_NAMES: [&str; M] = [
+    "r_e",
+    "r_q_level",
+    "r_slope",
+    "r_crack_ratio",
+    "r_nu",
+    "worst_q_error",
+    "worst_e_error",
+];
 const PER_NAMES: [&str; 5] = ["q_peak_mpa", "e_gpa", "nu", "tensile", "shear"];
 
 impl Store {
@@ -298,7 +337,7 @@ impl Store {
                 });
                 i += 5;
             }
-            let mut r = [0.0; N];
+            let mut r = [0.0; M];
             for v in r.iter_mut() {
                 *v = f(i)?;
                 i += 1;
@@ -456,10 +495,19 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
         }
     };
     let targets = Targets::from_lab(&lab, o.crack_ratio)?;
+    let method = Method {
+        max_iterations: o.max_iterations,
+        ..Default::default()
+    };
+    let start = match &o.start {
+        Some(d) => Some(start_from(d, &method)?),
+        None => None,
+    };
     let hash = fnv(&format!(
-        "{text}\0{}\0{}",
+        "{text}\0{}\0{}\0{}",
         read(&lab.file)?,
-        serde_json::to_string(&targets).unwrap_or_default()
+        serde_json::to_string(&targets).unwrap_or_default(),
+        serde_json::to_string(&start).unwrap_or_default()
     ));
     mkdir(&o.out)?;
     let state_path = o.out.join("state.json");
@@ -470,11 +518,10 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
         collect(&o.out.join("jobs"), &store, &targets)?;
     }
     let emit = o.emit_jobs || o.collect;
-    let method = Method {
-        max_iterations: o.max_iterations,
-        ..Default::default()
+    let x0 = match &start {
+        Some((x, _)) => *x,
+        None => Params::from_scene(&base).to_vec(),
     };
-    let x0 = Params::from_scene(&base).to_vec();
     let mut made = 0usize;
     let mut reused = 0usize;
     let mut emitted = 0usize;
@@ -483,36 +530,42 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
             f(m);
         }
     };
-    let outcome = solve(&x0, &method, |pts: &[Point]| {
-        let mut missing = Vec::new();
-        {
-            let st = store.lock().expect("store");
-            for p in pts {
-                match st.find(&Params::from_vec(p.x), o.resolution) {
-                    Some(_) => reused += 1,
-                    None => missing.push(p.clone()),
+    let outcome = solve(
+        &x0,
+        &method,
+        start.as_ref().map(|s| &s.1),
+        |pts: &[Point]| {
+            let mut missing = Vec::new();
+            {
+                let st = store.lock().expect("store");
+                for p in pts {
+                    match st.find(&Params::from_vec(p.x), o.resolution) {
+                        Some(_) => reused += 1,
+                        None => missing.push(p.clone()),
+                    }
                 }
             }
-        }
-        if !missing.is_empty() {
-            if emit {
-                emitted = emit_jobs(scene_path, &o.out, o, &targets, &missing)?;
-                return Ok(None);
+            if !missing.is_empty() {
+                if emit {
+                    emitted = emit_jobs(scene_path, &o.out, o, &targets, &missing)?;
+                    return Ok(None);
+                }
+                made += missing.len();
+                let make = |p: &Params| calibrated_scene(&text, scene_path, &base, p);
+                run_points(&make, &missing, o, &targets, &store, &say)?;
             }
-            made += missing.len();
-            run_points(&base, &missing, o, &targets, &store, &say)?;
-        }
-        let st = store.lock().expect("store");
-        Ok(Some(
-            pts.iter()
-                .map(|p| {
-                    st.find(&Params::from_vec(p.x), o.resolution)
-                        .expect("evaluated")
-                        .residuals
-                })
-                .collect(),
-        ))
-    })?;
+            let st = store.lock().expect("store");
+            Ok(Some(
+                pts.iter()
+                    .map(|p| {
+                        st.find(&Params::from_vec(p.x), o.resolution)
+                            .expect("evaluated")
+                            .residuals
+                    })
+                    .collect(),
+            ))
+        },
+    )?;
     let state = State {
         scene_hash: hash,
         scene: absolute(scene_path),
@@ -555,9 +608,25 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
     Ok(cal)
 }
 
+/// The best point and the Jacobian of the calibration in `dir` (`--start`).
+fn start_from(dir: &Path, m: &Method) -> Result<(Vector, super::Jacobian), CalibrateError> {
+    let path = dir.join("state.json");
+    let st: State = serde_json::from_str(&read(&path)?).map_err(|e| CalibrateError::File {
+        path: path.display().to_string(),
+        message: format!("--start: {e} (a calibration folder of this version?)"),
+    })?;
+    match (st.outcome.best(&m.tolerances), st.outcome.jacobian) {
+        (Some(best), Some(j)) if !st.outcome.pending => Ok((best.x, j)),
+        _ => Err(CalibrateError::Invalid(format!(
+            "--start {}: that calibration has not finished its design of experiments (no Jacobian yet)",
+            dir.display()
+        ))),
+    }
+}
+
 /// Run the missing points, `o.jobs` at a time, each recorded as soon as it ends.
 fn run_points(
-    base: &Scene,
+    make: &(dyn Fn(&Params) -> Result<Scene, CalibrateError> + Sync),
     pts: &[Point],
     o: &Options,
     targets: &Targets,
@@ -566,6 +635,8 @@ fn run_points(
 ) -> Result<(), CalibrateError> {
     let workers = o.jobs.min(pts.len()).max(1);
     let threads = if workers > 1 { Some(1) } else { o.threads };
+    // one point with several jobs allowed: its pressures run side by side
+    let parallel = if workers == 1 { o.jobs } else { 1 };
     let next = std::sync::atomic::AtomicUsize::new(0);
     let first_error: Mutex<Option<CalibrateError>> = Mutex::new(None);
     std::thread::scope(|s| {
@@ -577,7 +648,19 @@ fn run_points(
                 let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 let Some(p) = pts.get(i) else { return };
                 let params = Params::from_vec(p.x);
-                let res = evaluate(base, &params, &targets.pressures_mpa, o.resolution, threads)
+                let cache = o.out.join("packs");
+                let res = make(&params)
+                    .and_then(|scene| {
+                        evaluate(
+                            &scene,
+                            &params,
+                            &targets.pressures_mpa,
+                            o.resolution,
+                            threads,
+                            Some(&cache),
+                            parallel,
+                        )
+                    })
                     .map_err(|e| match e {
                         CalibrateError::Run { source, .. } => CalibrateError::Run {
                             label: p.label.clone(),
@@ -638,7 +721,7 @@ fn emit_jobs(
         let params = serde_json::to_string(&Params::from_vec(p.x)).unwrap_or_default();
         let out = dir.join("jobs").join(format!("{}.json", p.label));
         text.push_str(&format!(
-            "{} calibrate-run {} --params {} --resolution {} --pressures {} --iteration {} --label {} --threads 1 --out {}\n",
+            "{} calibrate-run {} --params {} --resolution {} --pressures {} --iteration {} --label {} --threads 1 --cache {} --out {}\n",
             sh(&o.program.display().to_string()),
             sh(&scene.display().to_string()),
             sh(&params),
@@ -646,6 +729,7 @@ fn emit_jobs(
             pressures.join(","),
             p.iteration,
             sh(&p.label),
+            sh(&dir.join("packs").display().to_string()),
             sh(&out.display().to_string()),
         ));
     }
@@ -695,6 +779,22 @@ fn collect(jobs: &Path, store: &Mutex<Store>, targets: &Targets) -> Result<(), C
     Ok(())
 }
 
+/// The scene a run of the calibration evaluates: `calibrated_text` read back, so that it is
+/// exactly the scene the calibrated file gives (the keys through their file units; computing
+/// them in SI with [`apply`] can differ in the last bit, and a DEM run is chaotic enough for
+/// such a difference to move q_peak by a percent or two at full resolution).
+pub fn calibrated_scene(
+    text: &str,
+    scene_path: &Path,
+    base: &Scene,
+    p: &Params,
+) -> Result<Scene, CalibrateError> {
+    let t = calibrated_text(text, scene_path, base, p)?;
+    Scene::from_toml(&t, &scene_path.display().to_string()).map_err(|e| {
+        CalibrateError::Invalid(format!("the calibrated scene does not read back: {e}"))
+    })
+}
+
 /// The input scene text with the calibrated keys replaced (comments kept), and its relative
 /// file paths made absolute (the file is written in another folder).
 pub fn calibrated_text(
@@ -722,6 +822,19 @@ pub fn calibrated_text(
         ("bond", "cohesion_mean_mpa", s.bond.cohesion.0 * 1e-6),
         ("bond", "cohesion_std_mpa", s.bond.cohesion.1 * 1e-6),
         ("bond", "friction_angle_deg", p.friction_angle_deg),
+        ("contact", "stiffness_ratio", s.contact.stiffness_ratio),
+        ("bond", "stiffness_ratio", s.bond.stiffness_ratio),
+        ("contact", "friction", s.contact.friction),
+        (
+            "specimen",
+            "pack_modulus_gpa",
+            s.pack_modulus.unwrap_or(s.contact.modulus) * 1e-9,
+        ),
+        (
+            "specimen",
+            "pack_stiffness_ratio",
+            s.pack_stiffness_ratio.unwrap_or(s.contact.stiffness_ratio),
+        ),
     ];
     for (sec, key, v) in keys {
         t = scene_text::set_key(&t, sec, key, &f(v));
@@ -748,7 +861,8 @@ pub fn calibrated_text(
     }
     let t = format!(
         "# Calibrated by `demae calibrate` from {} (see calibration.md): [contact] and [bond]\n\
-         # modulus_gpa, [bond] tensile_strength_*, cohesion_* and friction_angle_deg are the\n\
+         # modulus_gpa, stiffness_ratio and friction, [specimen] pack_* (the pack every run of the\n\
+         # calibration used), [bond] tensile_strength_*, cohesion_* and friction_angle_deg are the\n\
          # calibration's; the [paper]/[ours] tags on those lines are the input's. File paths made absolute.\n{t}",
         scene_path.display()
     );
@@ -780,14 +894,14 @@ fn report_md(
     ));
     s.push_str("## Targets\n\n| target | lab | tolerance |\n|---|---|---|\n");
     s.push_str(&format!(
-        "| mean E (GPa) | {:.3} | ±{:.0} % |\n",
+        "| E: mid-range of its per-σ3 errors (lab mean {:.3} GPa) | 0 | ±{:.0} % |\n",
         t.e_mean_gpa,
         tol.e * 100.0
     ));
     s.push_str(&format!(
-        "| q–σ3 intercept (MPa) | {:.3} | ±{:.0} % |\n",
+        "| q_peak: mid-range of its per-σ3 errors (lab line intercept {:.3} MPa) | 0 | ±{:.0} % |\n",
         t.intercept_mpa,
-        tol.intercept * 100.0
+        tol.q_level * 100.0
     ));
     s.push_str(&format!(
         "| q–σ3 slope | {:.4} | ±{:.0} % |\n",
@@ -795,14 +909,27 @@ fn report_md(
         tol.slope * 100.0
     ));
     s.push_str(&format!(
-        "| tensile : shear cracks | {:.3} | [{:.3}, {:.3}] |\n\n",
+        "| tensile : shear cracks | {:.3} | [{:.3}, {:.3}] |\n",
         t.crack_ratio,
         t.crack_ratio * tol.ratio_band.0,
         t.crack_ratio * tol.ratio_band.1
     ));
-    s.push_str("## Method\n\nA one-factor design (the start point; +20 % on the modulus, σ̄c and c̄/σ̄c; +10° on φ̄) gives the initial Jacobian; then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds; the E row is exact (E ∝ modulus).\n\n");
     s.push_str(&format!(
-        "## Iterations\n\n{}\n\n| iteration | E_c (GPa) | σ̄c (MPa) | c̄/σ̄c | φ̄ (°) | r_E | r_intercept | r_slope | ln(ratio/target) | within tolerance |\n|---|---|---|---|---|---|---|---|---|---|\n",
+        "| ν (median over the pressures) | {:.3} | ±{:.3} |\n",
+        t.nu, tol.nu
+    ));
+    s.push_str(&format!(
+        "| q_peak and E at each σ3 | the lab means {:?} MPa, {:?} GPa | ±{:.0} % |\n\n",
+        t.q_peak_mpa,
+        t.e_gpa,
+        tol.per_pressure * 100.0
+    ));
+    s.push_str(&match &o.start {
+        None => "## Method\n\nA one-factor design (the start point; +20 % on the modulus, σ̄c and c̄/σ̄c; +10° on φ̄; +40 % on κ; +30 % on μ) gives the initial Jacobian; then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus (E ∝ modulus).\n\n".to_string(),
+        Some(d) => format!("## Method\n\nStarted from the best point and the Jacobian of the calibration in `{}` (no design at this resolution); then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus.\n\n", d.display()),
+    });
+    s.push_str(&format!(
+        "## Iterations\n\n{}\n\n| iteration | E_c (GPa) | σ̄c (MPa) | c̄/σ̄c | φ̄ (°) | κ | μ | E level | q level | r_slope | ln(ratio/target) | ν − ν_t | worst q | worst E | within tolerance |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         if cal.outcome.converged {
             "Converged."
         } else {
@@ -811,22 +938,27 @@ fn report_md(
     ));
     for it in &cal.outcome.iterates {
         s.push_str(&format!(
-            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {} |\n",
+            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:.4} | {:.4} | {} |\n",
             it.iteration,
             it.x[0],
             it.x[1],
             it.x[2],
             it.x[3],
+            it.x[4],
+            it.x[5],
             it.r[0],
             it.r[1],
             it.r[2],
             it.r[3],
+            it.r[4],
+            it.r[5],
+            it.r[6],
             if it.converged { "yes" } else { "no" }
         ));
     }
     s.push_str(&format!(
-        "\nCalibrated (iteration {}): E_c = {:.4} GPa, σ̄c = {:.4} MPa, c̄/σ̄c = {:.4}, φ̄ = {:.3}° → `calibrated.toml`.\n\n",
-        best.iteration, best.x[0], best.x[1], best.x[2], best.x[3]
+        "\nCalibrated (iteration {}): E_c = {:.4} GPa, σ̄c = {:.4} MPa, c̄/σ̄c = {:.4}, φ̄ = {:.3}°, κ = {:.3}, μ = {:.3} → `calibrated.toml`.\n\n",
+        best.iteration, best.x[0], best.x[1], best.x[2], best.x[3], best.x[4], best.x[5]
     ));
     if let Some(row) = rows.iter().find(|r| r.job.params.to_vec() == best.x) {
         s.push_str("| σ3 (MPa) | q_peak (MPa) | lab q_peak | E (GPa) | lab E | ν | tensile | shear |\n|---|---|---|---|---|---|---|---|\n");

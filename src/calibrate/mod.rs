@@ -2,28 +2,43 @@
 //!
 //! The free parameters are a typed vector, [`Params`]: the modulus (contact and bond moduli scaled
 //! together, their ratio kept), the bond tensile strength σ̄c (its std scaled with it), the
-//! cohesion-to-tension ratio c̄/σ̄c (c̄'s std scaled with c̄) and the bond friction angle φ̄.
+//! cohesion-to-tension ratio c̄/σ̄c (c̄'s std scaled with c̄), the bond friction angle φ̄ and the
+//! stiffness ratio κ = kn/ks (the contacts' κ and the bonds' κ̄ scaled together) and the
+//! particle friction coefficient μ (it carries the load once the bonds break: the main lever of
+//! the strength's rise with σ3, measured in `calibration-notes.md`).
 //! [`apply`] puts them into a [`Scene`].
 //!
-//! The targets ([`Targets`]) come from a lab file in the form of Table 1: the mean E over the
-//! calibration pressures, the line of the mean q_peak against σ3 (intercept and slope, by
-//! [`crate::analysis::envelope::fit_line`]) and the tensile:shear crack ratio (default 2.25, the
-//! paper's 2–2.5). The residual vector ([`residuals`]) is
-//! `[E/E_t − 1, b/b_t − 1, k/k_t − 1, ln(ratio/ratio_t)]`.
+//! The targets ([`Targets`]) come from a lab file in the form of Table 1: the lab means of E and
+//! q_peak at each calibration pressure, the slope of the line of the mean q_peak against σ3 (by
+//! [`crate::analysis::envelope::fit_line`]), the tensile:shear crack ratio (default 2.25, the
+//! paper's 2–2.5) and the mean lab ν. The residual vector ([`residuals`]) is
+//! `[E level, q level, k/k_t − 1, ln(ratio/ratio_t), ν − ν_t, worst q, worst E]`:
+//! a level is the mid-range (max + min)/2 of the per-pressure relative errors (value/lab − 1 at
+//! each σ3), zero when the errors are balanced, so that hitting it makes the worst pressure's
+//! error as small as the shape of the curve allows (the lab's q_peak–σ3 curve is convex and its
+//! E rises with σ3; the model's are straighter); ν is the median over the pressures (one test's
+//! lateral strain can be spoiled by a late membrane settling); the last two are the largest
+//! |q_peak/q_lab − 1| and |E/E_lab − 1| over the pressures. The Newton steps use the first five
+//! (levels, slope, ratio, ν: well conditioned); converged means all seven within tolerance, so
+//! every pressure's q_peak and E are within 5 % of the lab's.
 //!
 //! The method ([`solve`]) is a quasi-Newton (Broyden) iteration:
 //! 1. a one-factor design of experiments (the start point, and one run per parameter with that
 //!    parameter perturbed: +20 %, φ̄ +10°) gives the initial Jacobian by finite differences, a
-//!    local linear response surface;
+//!    local linear response surface; or the Jacobian comes from an earlier calibration
+//!    (`--start`, e.g. a coarse one continued at full resolution) and only its best point is run;
 //! 2. Newton steps `J·Δx = −r` (least squares through the SVD if J is singular), each clamped to
 //!    at most ×2 (÷2) per step for the positive parameters and ±15° for φ̄, then to the physical
 //!    bounds (moduli and strengths > 0, c̄/σ̄c in [0.3, 5], φ̄ in [0, 60°]);
-//! 3. after each step, Broyden's rank-one update `J += (Δr − JΔx)Δxᵀ/(ΔxᵀΔx)`.
+//! 3. after each step, Broyden's rank-one update `J += (Δr − JΔx)Δxᵀ/(ΔxᵀΔx)`;
+//! 4. a step that does not lower the scaled residual norm (each residual over its tolerance) is
+//!    not taken: the Jacobian keeps what it taught, and the next step starts again from the best
+//!    point (a backtracking safeguard: the responses are noisy and nonlinear).
 //!
-//! The E row is exact: E is linear in the moduli at fixed stiffness ratios, radius multiplier and
-//! pack (`calibration-notes.md`), so `∂(E/E_t − 1)/∂M = (1 + r_E)/M` and it does not depend on the
-//! strengths before the peak; that row of J is set to this after every update, and the Newton step
-//! alone then rescales the modulus by E_t/E. The iteration stops when every residual is within
+//! The E row is exact in the modulus: E is linear in the moduli at fixed stiffness ratios, radius
+//! multiplier and pack (`calibration-notes.md`), so `∂(E/E_t − 1)/∂M = (1 + r_E)/M`, and it does
+//! not depend on the strengths before the peak; those entries of J are set after every update
+//! (the κ entry is learnt). The iteration stops when every residual is within
 //! its tolerance ([`Tolerances`]) or after the maximum number of steps.
 //!
 //! [`driver`] runs the evaluations (in parallel, resumable, recorded in `runs.csv`, or emitted as
@@ -39,11 +54,17 @@ use nalgebra::{SMatrix, SVector};
 use serde::{Deserialize, Serialize};
 
 /// Number of free parameters.
-pub const N: usize = 4;
+pub const N: usize = 6;
 /// A parameter or residual vector.
 pub type Vector = [f64; N];
+/// Number of residuals (targets).
+pub const M: usize = 7;
+/// The residuals the Newton step solves for (the others are only checked).
+pub const M_STEP: usize = 5;
+/// A residual vector.
+pub type Residuals = [f64; M];
 /// A Jacobian, row i = residual i, column j = parameter j.
-pub type Jacobian = [[f64; N]; N];
+pub type Jacobian = [[f64; N]; M];
 
 /// Errors of the calibration. Messages name the flag, the file or the value.
 #[derive(Debug, thiserror::Error)]
@@ -74,6 +95,10 @@ pub struct Params {
     pub cohesion_ratio: f64,
     /// Bond friction angle φ̄ [°].
     pub friction_angle_deg: f64,
+    /// Contact stiffness ratio κ = kn/ks; the bonds' κ̄ is scaled with it.
+    pub stiffness_ratio: f64,
+    /// Particle friction coefficient μ.
+    pub friction: f64,
 }
 
 impl Params {
@@ -82,6 +107,8 @@ impl Params {
         "tensile_mpa",
         "cohesion_ratio",
         "friction_angle_deg",
+        "stiffness_ratio",
+        "friction",
     ];
 
     /// The scene's own values (no bond friction angle: φ̄ = 0, which is what τc = c̄ means).
@@ -91,6 +118,8 @@ impl Params {
             tensile_mpa: scene.bond.tensile_strength.0 * 1e-6,
             cohesion_ratio: scene.bond.cohesion.0 / scene.bond.tensile_strength.0,
             friction_angle_deg: scene.bond.friction_angle.map_or(0.0, f64::to_degrees),
+            stiffness_ratio: scene.contact.stiffness_ratio,
+            friction: scene.contact.friction,
         }
     }
     pub fn to_vec(self) -> Vector {
@@ -99,6 +128,8 @@ impl Params {
             self.tensile_mpa,
             self.cohesion_ratio,
             self.friction_angle_deg,
+            self.stiffness_ratio,
+            self.friction,
         ]
     }
     pub fn from_vec(v: Vector) -> Params {
@@ -107,13 +138,16 @@ impl Params {
             tensile_mpa: v[1],
             cohesion_ratio: v[2],
             friction_angle_deg: v[3],
+            stiffness_ratio: v[4],
+            friction: v[5],
         }
     }
 }
 
 /// `scene` with the parameters `p`: contact and bond moduli scaled by the same factor (their
 /// ratio kept), σ̄c set and its std scaled by the same factor, c̄ = ratio·σ̄c with its std scaled
-/// by c̄'s factor, φ̄ set. Nothing else changes.
+/// by c̄'s factor, φ̄ set, κ set and κ̄ scaled by κ's factor, μ set; the pack's modulus and
+/// stiffness ratio pinned to the input's. Nothing else changes.
 pub fn apply(p: &Params, scene: &Scene) -> Scene {
     // a factor within rounding of 1 leaves a value exactly as it was (no 3.5999999999999996)
     let snap = |new: f64, old: f64| {
@@ -124,6 +158,14 @@ pub fn apply(p: &Params, scene: &Scene) -> Scene {
         }
     };
     let mut s = scene.clone();
+    // the pack stays the input's whatever the contact stiffness: the runs differ only in the
+    // calibrated parameters, not in a repacked geometry (which would add its noise to the slopes)
+    s.pack_modulus = Some(scene.pack_modulus.unwrap_or(scene.contact.modulus));
+    s.pack_stiffness_ratio = Some(
+        scene
+            .pack_stiffness_ratio
+            .unwrap_or(scene.contact.stiffness_ratio),
+    );
     let e = snap(p.modulus_gpa * 1e9, scene.contact.modulus);
     s.contact.modulus = e;
     s.bond.modulus = snap(
@@ -137,6 +179,14 @@ pub fn apply(p: &Params, scene: &Scene) -> Scene {
     let c = snap(p.cohesion_ratio * t, c0);
     s.bond.cohesion = (c, snap(cs0 * (c / c0), cs0));
     s.bond.friction_angle = Some(p.friction_angle_deg.to_radians());
+    let k0 = scene.contact.stiffness_ratio;
+    let k = snap(p.stiffness_ratio, k0);
+    s.contact.stiffness_ratio = k;
+    s.bond.stiffness_ratio = snap(
+        scene.bond.stiffness_ratio * (k / k0),
+        scene.bond.stiffness_ratio,
+    );
+    s.contact.friction = snap(p.friction, scene.contact.friction);
     s
 }
 
@@ -156,6 +206,8 @@ pub struct Targets {
     pub slope: f64,
     /// Tensile:shear crack ratio.
     pub crack_ratio: f64,
+    /// Mean lab ν over the pressures.
+    pub nu: f64,
 }
 
 /// Default tensile:shear crack ratio target: the middle of the paper's 2–2.5.
@@ -183,6 +235,7 @@ impl Targets {
             .collect();
         let q: Vec<f64> = means.iter().map(|m| m.q_peak_mpa).collect();
         let e: Vec<f64> = means.iter().map(|m| m.e_gpa).collect();
+        let nu = means.iter().map(|m| m.nu).sum::<f64>() / means.len() as f64;
         let pts: Vec<(f64, f64)> = p.iter().copied().zip(q.iter().copied()).collect();
         let line = fit_line(&pts).map_err(|e| {
             CalibrateError::Invalid(format!("lab file {}: {e}", lab.file.display()))
@@ -210,6 +263,7 @@ impl Targets {
             intercept_mpa: line.intercept,
             slope: line.slope,
             crack_ratio: ratio,
+            nu,
         })
     }
 }
@@ -272,22 +326,74 @@ pub fn crack_ratio(per: &[PressureResult]) -> f64 {
     (t as f64 + 0.5) / (s as f64 + 0.5)
 }
 
-/// The residual vector of one evaluation: relative error of the mean E, of the q–σ3 line's
-/// intercept and slope, and ln(crack ratio / target).
-pub fn residuals(per: &[PressureResult], t: &Targets) -> Result<Vector, CalibrateError> {
-    let e = per.iter().map(|p| p.e_gpa).sum::<f64>() / per.len().max(1) as f64;
+/// value/lab − 1 at each pressure, each against the lab mean at its σ3.
+fn relative_errors(
+    per: &[PressureResult],
+    t: &Targets,
+    f: impl Fn(&PressureResult) -> f64,
+    lab: &[f64],
+) -> Result<Vec<f64>, CalibrateError> {
+    per.iter()
+        .map(|p| {
+            let k = t
+                .pressures_mpa
+                .iter()
+                .position(|&s| (s - p.sigma3_mpa).abs() < 1e-3)
+                .ok_or_else(|| {
+                    CalibrateError::Invalid(format!(
+                        "σ3 = {} MPa is not a pressure of the lab file",
+                        p.sigma3_mpa
+                    ))
+                })?;
+            Ok(f(p) / lab[k] - 1.0)
+        })
+        .collect()
+}
+
+fn range(v: &[f64]) -> (f64, f64) {
+    v.iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+            (a.min(x), b.max(x))
+        })
+}
+
+fn largest_abs(v: &[f64]) -> f64 {
+    v.iter().fold(0.0, |m, x| m.max(x.abs()))
+}
+
+/// The median ν over the pressures.
+pub fn median_nu(per: &[PressureResult]) -> f64 {
+    let mut v: Vec<f64> = per.iter().map(|p| p.nu).collect();
+    v.sort_by(f64::total_cmp);
+    match v.len() {
+        0 => f64::NAN,
+        n if n % 2 == 1 => v[n / 2],
+        n => 0.5 * (v[n / 2 - 1] + v[n / 2]),
+    }
+}
+
+/// The residual vector of one evaluation (see the module doc). Its E level, the mid-range of
+/// the per-pressure relative errors of E, is exactly proportional to the modulus, as E is.
+pub fn residuals(per: &[PressureResult], t: &Targets) -> Result<Residuals, CalibrateError> {
+    let ee = relative_errors(per, t, |p| p.e_gpa, &t.e_gpa)?;
+    let eq = relative_errors(per, t, |p| p.q_peak_mpa, &t.q_peak_mpa)?;
+    let (lo, hi) = range(&ee);
+    let (q_lo, q_hi) = range(&eq);
     let pts: Vec<(f64, f64)> = per.iter().map(|p| (p.sigma3_mpa, p.q_peak_mpa)).collect();
     let line = fit_line(&pts)
         .map_err(|e| CalibrateError::Invalid(format!("the simulated q–σ3 line: {e}")))?;
     let r = [
-        e / t.e_mean_gpa - 1.0,
-        line.intercept / t.intercept_mpa - 1.0,
+        0.5 * (lo + hi),
+        0.5 * (q_lo + q_hi),
         line.slope / t.slope - 1.0,
         (crack_ratio(per) / t.crack_ratio).ln(),
+        median_nu(per) - t.nu,
+        largest_abs(&eq),
+        largest_abs(&ee),
     ];
     if r.iter().any(|x| !x.is_finite()) {
         return Err(CalibrateError::Invalid(format!(
-            "residuals {r:?} are not finite (E = {e} GPa)"
+            "residuals {r:?} are not finite (E errors {ee:?})"
         )));
     }
     Ok(r)
@@ -298,30 +404,56 @@ pub fn residuals(per: &[PressureResult], t: &Targets) -> Result<Vector, Calibrat
 pub struct Tolerances {
     /// |E/E_t − 1|.
     pub e: f64,
-    /// |b/b_t − 1| (the q_peak level).
-    pub intercept: f64,
+    /// |mid-range of the per-σ3 q_peak errors| (the q_peak level).
+    pub q_level: f64,
     /// |k/k_t − 1|.
     pub slope: f64,
     /// The crack ratio in [ratio_t·lo, ratio_t·hi] ([2, 2.5] for the default 2.25).
     pub ratio_band: (f64, f64),
+    /// |ν − ν_t|.
+    pub nu: f64,
+    /// Every pressure's q_peak and E within this relative error of the lab mean at that σ3.
+    pub per_pressure: f64,
 }
 impl Default for Tolerances {
     fn default() -> Self {
         Tolerances {
             e: 0.05,
-            intercept: 0.05,
+            q_level: 0.05,
             slope: 0.10,
             ratio_band: (2.0 / 2.25, 2.5 / 2.25),
+            nu: 0.03,
+            per_pressure: 0.05,
         }
     }
 }
 impl Tolerances {
-    pub fn met(&self, r: &Vector) -> bool {
+    pub fn met(&self, r: &Residuals) -> bool {
         r[0].abs() <= self.e
-            && r[1].abs() <= self.intercept
+            && r[1].abs() <= self.q_level
             && r[2].abs() <= self.slope
             && r[3] >= self.ratio_band.0.ln()
             && r[3] <= self.ratio_band.1.ln()
+            && r[4].abs() <= self.nu
+            && r[5] <= self.per_pressure
+            && r[6] <= self.per_pressure
+    }
+
+    /// Σ (r_i / tolerance_i)², the crack ratio's tolerance half its band (in ln): the measure
+    /// the iteration lowers.
+    pub fn scaled_norm(&self, r: &Residuals) -> f64 {
+        let band = (self.ratio_band.1 / self.ratio_band.0).ln() / 2.0;
+        let centre = (self.ratio_band.1 * self.ratio_band.0).sqrt().ln();
+        let scaled = [
+            r[0] / self.e,
+            r[1] / self.q_level,
+            r[2] / self.slope,
+            (r[3] - centre) / band,
+            r[4] / self.nu,
+            r[5] / self.per_pressure,
+            r[6] / self.per_pressure,
+        ];
+        scaled.iter().map(|x| x * x).sum()
     }
 }
 
@@ -346,9 +478,16 @@ impl Default for Method {
     fn default() -> Self {
         Method {
             max_iterations: 4,
-            perturbation: [0.2, 0.2, 0.2, 10.0],
-            absolute: [false, false, false, true],
-            bounds: [(1e-3, 1e4), (1e-3, 1e4), (0.3, 5.0), (0.0, 60.0)],
+            perturbation: [0.2, 0.2, 0.2, 10.0, 0.4, 0.3],
+            absolute: [false, false, false, true, false, false],
+            bounds: [
+                (1e-3, 1e4),
+                (1e-3, 1e4),
+                (0.3, 5.0),
+                (0.0, 60.0),
+                (1.0, 10.0),
+                (0.05, 3.0),
+            ],
             max_absolute_step: 15.0,
             exact_row0: true,
             tolerances: Tolerances::default(),
@@ -370,7 +509,7 @@ pub struct Point {
 pub struct Iterate {
     pub iteration: usize,
     pub x: Vector,
-    pub r: Vector,
+    pub r: Residuals,
     pub converged: bool,
 }
 
@@ -390,12 +529,9 @@ impl Outcome {
         if let Some(i) = self.iterates.iter().find(|i| i.converged) {
             return Some(i);
         }
-        let band = (tol.ratio_band.1 / tol.ratio_band.0).ln() / 2.0;
-        let scale = [tol.e, tol.intercept, tol.slope, band];
-        let norm = |r: &Vector| (0..N).map(|i| (r[i] / scale[i]).powi(2)).sum::<f64>();
         self.iterates
             .iter()
-            .min_by(|a, b| norm(&a.r).total_cmp(&norm(&b.r)))
+            .min_by(|a, b| tol.scaled_norm(&a.r).total_cmp(&tol.scaled_norm(&b.r)))
     }
 }
 
@@ -423,37 +559,75 @@ pub fn design(x0: &Vector, m: &Method) -> Vec<Point> {
 }
 
 /// The Newton step from `x` with residual `r` and Jacobian `jac`, clamped (see the module doc).
-pub fn newton_step(x: &Vector, r: &Vector, jac: &Jacobian, m: &Method) -> Vector {
-    let j = SMatrix::<f64, N, N>::from_fn(|i, k| jac[i][k]);
-    let rv = SVector::<f64, N>::from_column_slice(r);
-    let svd = j.svd(true, true);
-    let eps = 1e-12 * svd.singular_values.max();
-    let dx = svd
-        .solve(&(-rv), eps)
-        .unwrap_or_else(|_| SVector::<f64, N>::zeros());
-    let mut out = *x;
-    for k in 0..N {
-        let mut v = x[k] + dx[k];
+/// With more parameters than residuals the step is the least-squares, least-norm solution in
+/// scaled parameters (each over its design perturbation: relative ones ×x, φ̄ in degrees), so
+/// that no parameter moves by more than the residuals ask for because of its unit.
+pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method) -> Vector {
+    let scale: Vector = std::array::from_fn(|k| {
         if m.absolute[k] {
-            v = v.clamp(x[k] - m.max_absolute_step, x[k] + m.max_absolute_step);
+            m.perturbation[k]
         } else {
-            v = v.clamp(x[k] / 2.0, x[k] * 2.0);
+            x[k].abs().max(1e-12) * m.perturbation[k]
         }
-        if !v.is_finite() {
-            v = x[k];
+    });
+    let rv = SVector::<f64, M_STEP>::from_column_slice(&r[..M_STEP]);
+    // a parameter the step would push through one of its physical bounds is held there and the
+    // step solved again for the others (an active set): otherwise clamping it would throw away
+    // the part of the step the others were to take in its place
+    let mut held = [false; N];
+    loop {
+        let j =
+            SMatrix::<f64, M_STEP, N>::from_fn(
+                |i, k| {
+                    if held[k] {
+                        0.0
+                    } else {
+                        jac[i][k] * scale[k]
+                    }
+                },
+            );
+        let svd = j.svd(true, true);
+        let eps = 1e-9 * svd.singular_values.max();
+        let dz = svd
+            .solve(&(-rv), eps)
+            .unwrap_or_else(|_| SVector::<f64, N>::zeros());
+        let mut out = *x;
+        let mut newly_held = false;
+        for k in 0..N {
+            let mut v = if held[k] {
+                x[k]
+            } else {
+                x[k] + dz[k] * scale[k]
+            };
+            if m.absolute[k] {
+                v = v.clamp(x[k] - m.max_absolute_step, x[k] + m.max_absolute_step);
+            } else {
+                v = v.clamp(x[k] / 2.0, x[k] * 2.0);
+            }
+            if !v.is_finite() {
+                v = x[k];
+            }
+            let (lo, hi) = m.bounds[k];
+            if !held[k] && ((v <= lo && x[k] <= lo) || (v >= hi && x[k] >= hi)) {
+                // already on the bound and pushed further: hold it
+                held[k] = true;
+                newly_held = true;
+            }
+            out[k] = v.clamp(lo, hi);
         }
-        out[k] = v.clamp(m.bounds[k].0, m.bounds[k].1);
+        if !newly_held {
+            return out;
+        }
     }
-    out
 }
 
 /// Broyden's rank-one update of `jac` after the step `dx` changed the residuals by `dr`.
-pub fn broyden_update(jac: &mut Jacobian, dx: &Vector, dr: &Vector) {
+pub fn broyden_update(jac: &mut Jacobian, dx: &Vector, dr: &Residuals) {
     let dd: f64 = dx.iter().map(|d| d * d).sum();
     if dd <= 0.0 {
         return;
     }
-    for i in 0..N {
+    for i in 0..M {
         let jdx: f64 = (0..N).map(|k| jac[i][k] * dx[k]).sum();
         let c = (dr[i] - jdx) / dd;
         for k in 0..N {
@@ -462,18 +636,29 @@ pub fn broyden_update(jac: &mut Jacobian, dx: &Vector, dr: &Vector) {
     }
 }
 
-fn exact_row0(jac: &mut Jacobian, x: &Vector, r: &Vector) {
-    jac[0] = [(1.0 + r[0]) / x[0], 0.0, 0.0, 0.0];
+fn exact_row0(jac: &mut Jacobian, x: &Vector, r: &Residuals) {
+    jac[0][0] = (1.0 + r[0]) / x[0];
+    // E before the peak does not depend on the strengths (σ̄c, c̄/σ̄c, φ̄); κ and μ are learnt
+    jac[0][1..4].fill(0.0);
 }
 
-/// The quasi-Newton iteration from `x0`. `eval` is given a batch of points (the design's five,
-/// then one per step) and returns their residuals in order, or `Ok(None)` when they are not
-/// available yet (jobs emitted): the outcome is then `pending`, and calling `solve` again once
-/// they are available replays the same points and goes on (the method is deterministic given
-/// the residuals).
-pub fn solve<E>(x0: &Vector, m: &Method, mut eval: E) -> Result<Outcome, CalibrateError>
+/// The quasi-Newton iteration from `x0`. `eval` is given a batch of points (the design's
+/// N + 1, or x₀ alone when `start` gives the Jacobian, then one per step) and returns their
+/// residuals in order, or `Ok(None)` when they are not available yet (jobs emitted): the outcome
+/// is then `pending`, and calling `solve` again once they are available replays the same points
+/// and goes on (the method is deterministic given the residuals).
+///
+/// Each step goes from the best point so far (lowest [`Tolerances::scaled_norm`]); a step that
+/// is worse is recorded (its iterate is kept, and Broyden's update learns from it) but the next
+/// step starts again from the best point, with the Jacobian it has learnt.
+pub fn solve<E>(
+    x0: &Vector,
+    m: &Method,
+    start: Option<&Jacobian>,
+    mut eval: E,
+) -> Result<Outcome, CalibrateError>
 where
-    E: FnMut(&[Point]) -> Result<Option<Vec<Vector>>, CalibrateError>,
+    E: FnMut(&[Point]) -> Result<Option<Vec<Residuals>>, CalibrateError>,
 {
     let mut out = Outcome {
         iterates: Vec::new(),
@@ -481,25 +666,37 @@ where
         converged: false,
         pending: false,
     };
-    let pts = design(x0, m);
+    let pts = match start {
+        Some(_) => vec![Point {
+            iteration: 0,
+            label: "it0-start".into(),
+            x: *x0,
+        }],
+        None => design(x0, m),
+    };
     let Some(rs) = eval(&pts)? else {
         out.pending = true;
         return Ok(out);
     };
     let r0 = rs[0];
-    let mut jac: Jacobian = [[0.0; N]; N];
-    for k in 0..N {
-        let dx = pts[k + 1].x[k] - x0[k];
-        for i in 0..N {
-            jac[i][k] = (rs[k + 1][i] - r0[i]) / dx;
+    let mut jac: Jacobian = [[0.0; N]; M];
+    match start {
+        Some(j) => jac = *j,
+        None => {
+            for k in 0..N {
+                let dx = pts[k + 1].x[k] - x0[k];
+                for i in 0..M {
+                    jac[i][k] = (rs[k + 1][i] - r0[i]) / dx;
+                }
+            }
         }
     }
     if m.exact_row0 {
         exact_row0(&mut jac, x0, &r0);
     }
-    let mut x = *x0;
-    let mut r = r0;
-    let conv = m.tolerances.met(&r);
+    let tol = &m.tolerances;
+    let (mut x, mut r) = (*x0, r0);
+    let conv = tol.met(&r);
     out.iterates.push(Iterate {
         iteration: 0,
         x,
@@ -524,20 +721,22 @@ where
         };
         let rn = rn[0];
         let dx: Vector = std::array::from_fn(|k| xn[k] - x[k]);
-        let dr: Vector = std::array::from_fn(|k| rn[k] - r[k]);
+        let dr: Residuals = std::array::from_fn(|k| rn[k] - r[k]);
         broyden_update(&mut jac, &dx, &dr);
-        if m.exact_row0 {
-            exact_row0(&mut jac, &xn, &rn);
-        }
-        x = xn;
-        r = rn;
-        let conv = m.tolerances.met(&r);
+        let conv = tol.met(&rn);
         out.iterates.push(Iterate {
             iteration: it,
-            x,
-            r,
+            x: xn,
+            r: rn,
             converged: conv,
         });
+        if tol.scaled_norm(&rn) < tol.scaled_norm(&r) || conv {
+            x = xn;
+            r = rn;
+        }
+        if m.exact_row0 {
+            exact_row0(&mut jac, &x, &r);
+        }
         out.jacobian = Some(jac);
         if conv {
             out.converged = true;

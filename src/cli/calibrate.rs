@@ -37,6 +37,10 @@ pub struct CalibrateArgs {
     /// Read DIR/jobs/*.json into runs.csv and take the next step (emitting its jobs).
     #[arg(long)]
     pub collect: bool,
+    /// Start from the best point and the Jacobian of an earlier calibration folder (no design of
+    /// experiments): e.g. a coarse calibration continued at full resolution with --resolution 1.
+    #[arg(long, value_name = "DIR")]
+    pub start: Option<PathBuf>,
     /// No progress messages.
     #[arg(long)]
     pub quiet: bool,
@@ -45,7 +49,7 @@ pub struct CalibrateArgs {
 #[derive(clap::Args)]
 pub struct CalibrateRunArgs {
     pub scene: PathBuf,
-    /// The parameters, as JSON ({"modulus_gpa":..,"tensile_mpa":..,"cohesion_ratio":..,"friction_angle_deg":..}).
+    /// The parameters, as JSON ({"modulus_gpa":..,"tensile_mpa":..,"cohesion_ratio":..,"friction_angle_deg":..,"stiffness_ratio":..}).
     #[arg(long)]
     pub params: String,
     #[arg(long)]
@@ -59,6 +63,9 @@ pub struct CalibrateRunArgs {
     pub label: String,
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Folder of cached packs.
+    #[arg(long)]
+    pub cache: Option<PathBuf>,
     /// The result file (JSON).
     #[arg(long)]
     pub out: PathBuf,
@@ -88,6 +95,7 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
     o.crack_ratio = a.crack_ratio;
     o.emit_jobs = a.emit_jobs;
     o.collect = a.collect;
+    o.start = a.start.clone();
     o.program = std::env::current_exe().unwrap_or_else(|_| PathBuf::from("demae"));
     if !a.quiet {
         o.progress = Some(Arc::new(|m: &str| eprintln!("{m}")));
@@ -134,6 +142,7 @@ pub fn run_job(a: &CalibrateRunArgs) -> anyhow::Result<()> {
         a.iteration,
         &a.label,
         a.threads,
+        a.cache.as_deref(),
         &a.out,
     )?;
     Ok(())
