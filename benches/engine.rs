@@ -12,7 +12,7 @@ use demae::scene::Scene;
 fn engine_step(c: &mut Criterion) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/specimens/argillaceous-sandstone.toml"
+        "/specimens/argillaceous-sandstone-table2.toml"
     );
     let scene = Scene::from_file(path.as_ref()).expect("scene");
     let sp = build_specimen(&scene, &RunOptions::default()).expect("specimen");

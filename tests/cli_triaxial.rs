@@ -33,7 +33,7 @@ fn run_small(d: &std::path::Path, scene: &std::path::Path, out: &std::path::Path
 
 /// A small scene: φ24×40 mm, R_min 1.5 mm (~250 spheres).
 fn small_scene(dir: &std::path::Path) -> PathBuf {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone.toml")
+    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
         .unwrap()
         .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
         .replace("height_mm = 100.0", "height_mm = 40.0")
@@ -119,7 +119,7 @@ fn bad_scene_values_are_refused_naming_the_key_and_value() {
     let o = demae()
         .args([
             "triaxial",
-            "specimens/argillaceous-sandstone.toml",
+            "specimens/argillaceous-sandstone-table2.toml",
             "--confining-mpa=-1",
             "--quiet",
         ])

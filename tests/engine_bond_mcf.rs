@@ -160,7 +160,7 @@ fn scene_reads_validates_and_writes_the_moment_factor() {
     use demae::scene::Scene;
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/specimens/argillaceous-sandstone.toml"
+        "/specimens/argillaceous-sandstone-table2.toml"
     );
     let text = std::fs::read_to_string(path).unwrap();
     assert!(text.contains("\nmoment_factor = 1.0 "));

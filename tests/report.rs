@@ -8,7 +8,7 @@ use demae::scene::Scene;
 use demae::units::Stress;
 use std::path::{Path, PathBuf};
 
-const SCENE: &str = "specimens/argillaceous-sandstone.toml";
+const SCENE: &str = "specimens/argillaceous-sandstone-table2.toml";
 
 /// φ24×40 mm, R_min 1.5 mm (~250 spheres), a short loading, no sensor layer.
 fn small_scene() -> Scene {

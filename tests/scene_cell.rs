@@ -2,7 +2,7 @@
 //! CLI clamped to before), refused unless positive.
 use demae::scene::Scene;
 
-const SPECIMEN: &str = include_str!("../specimens/argillaceous-sandstone.toml");
+const SPECIMEN: &str = include_str!("../specimens/argillaceous-sandstone-table2.toml");
 
 #[test]
 fn membrane_contact_modulus_is_read_defaulted_and_validated() {

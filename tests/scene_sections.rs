@@ -4,7 +4,7 @@ use demae::run::{run_triaxial, RunOptions};
 use demae::scene::{McapColor, Scene};
 use demae::units::Stress;
 
-const SCENE: &str = "specimens/argillaceous-sandstone.toml";
+const SCENE: &str = "specimens/argillaceous-sandstone-table2.toml";
 
 fn text() -> String {
     std::fs::read_to_string(SCENE).unwrap()
@@ -184,4 +184,86 @@ fn a_run_builds_only_the_observers_its_scene_names() {
         .expect("refused")
         .to_string();
     assert!(e.contains("MCAP") && e.contains("folder"), "{e}");
+}
+
+/// `bulk_density_kg_m3` instead of the particle density: the spheres' total mass over the
+/// cylinder's volume is the bulk density asked for (to float rounding: a sum of ~200 masses,
+/// 1e-12 relative), and giving both, or neither, is refused naming the key.
+#[test]
+fn a_bulk_density_sets_the_particle_density_from_the_pack() {
+    let t = text().replace("resolution_scale = 1.0", "resolution_scale = 3.0");
+    let d = "density_kg_m3 = 2800.0";
+    assert!(t.contains(d));
+    let s = parse(&t.replace(d, "bulk_density_kg_m3 = 2500.0")).unwrap();
+    assert_eq!(s.bulk_density, Some(2500.0));
+    let sp = demae::run::build_specimen(&s, &RunOptions::default()).unwrap();
+    let mass: f64 = sp.particles.mass.iter().sum();
+    let vol = std::f64::consts::PI * s.radius * s.radius * s.height;
+    approx::assert_relative_eq!(mass / vol, 2500.0, max_relative = 1e-12);
+    approx::assert_relative_eq!(sp.pack.bulk_density_kg_m3, 2500.0, max_relative = 1e-12);
+    approx::assert_relative_eq!(
+        sp.pack.particle_density_kg_m3,
+        2500.0 / (1.0 - sp.pack.porosity),
+        max_relative = 1e-12
+    );
+    // the moments of inertia follow the masses: I = 2/5 m r² for every sphere
+    for i in 0..sp.particles.len() {
+        let r = sp.particles.radius[i];
+        approx::assert_relative_eq!(
+            sp.particles.inertia[i],
+            0.4 * sp.particles.mass[i] * r * r,
+            max_relative = 1e-12
+        );
+    }
+    let both = parse(&t.replace(d, &format!("{d}\nbulk_density_kg_m3 = 2500.0"))).unwrap_err();
+    assert!(
+        both.contains("specimen.density_kg_m3") && both.contains("bulk_density"),
+        "{both}"
+    );
+    let neither = parse(&t.replace(d, "")).unwrap_err();
+    assert!(neither.contains("specimen.density_kg_m3"), "{neither}");
+    let bad = parse(&t.replace(d, "bulk_density_kg_m3 = -1.0")).unwrap_err();
+    assert!(
+        bad.contains("specimen.bulk_density_kg_m3") && bad.contains("-1"),
+        "{bad}"
+    );
+}
+
+/// The shipped main scene is the Table 2 scene calibrated: it differs from it only in the keys
+/// `demae calibrate` sets (moduli, stiffness ratios, particle friction, bond strengths, φ̄, the
+/// pinned pack) and in the density given as the core's bulk density; everything else (geometry,
+/// cell, servo, test, AE, sensors) is the same.
+#[test]
+fn the_main_scene_is_the_table2_scene_calibrated() {
+    let main = Scene::from_file("specimens/argillaceous-sandstone.toml".as_ref()).unwrap();
+    let t2 = parse(&text()).unwrap();
+    assert_eq!(main.bulk_density, Some(2500.0));
+    assert_eq!(main.pack_modulus, Some(t2.contact.modulus));
+    assert_eq!(main.pack_stiffness_ratio, Some(t2.contact.stiffness_ratio));
+    assert!(main.bond.friction_angle.is_some());
+    assert!(main.ae.is_some() && main.sensors.is_some() && main.lab.is_some());
+    let mut m = serde_json::to_value(&main).unwrap();
+    let t = serde_json::to_value(&t2).unwrap();
+    for k in [
+        "bulk_density",
+        "density",
+        "pack_modulus",
+        "pack_stiffness_ratio",
+    ] {
+        m[k] = t[k].clone();
+    }
+    for k in ["modulus_pa", "stiffness_ratio", "friction"] {
+        m["contact"][k] = t["contact"][k].clone();
+    }
+    for k in [
+        "modulus_pa",
+        "stiffness_ratio",
+        "tensile_strength_pa",
+        "cohesion_pa",
+        "friction_angle_rad",
+    ] {
+        m["bond"][k] = t["bond"][k].clone();
+    }
+    // the two files name their lab and sensor files relative to the same folder
+    assert_eq!(m, t);
 }

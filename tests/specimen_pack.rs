@@ -201,7 +201,7 @@ fn carved_material_has_no_wall_skin() {
 #[test]
 fn the_scene_names_the_genesis_and_refuses_a_bad_one() {
     use demae::scene::Scene;
-    let path = "specimens/argillaceous-sandstone.toml";
+    let path = "specimens/argillaceous-sandstone-table2.toml";
     let text = std::fs::read_to_string(path).unwrap();
     let s = Scene::from_toml(&text, path).unwrap();
     assert_eq!(s.pack_spec().genesis, Genesis::Mould);

@@ -8,7 +8,7 @@ use demae::scene::Scene;
 use demae::units::Stress;
 
 fn small_elastic_scene() -> Scene {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone.toml")
+    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
         .unwrap()
         .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
         .replace("height_mm = 100.0", "height_mm = 40.0")

@@ -1,5 +1,5 @@
 //! Shared set-ups for the engine tests. The material values are the paper's Table 2 as the
-//! specimen file holds them (`specimens/argillaceous-sandstone.toml`, read once): they exist in
+//! specimen file holds them (`specimens/argillaceous-sandstone-table2.toml`, read once): they exist in
 //! one place.
 #![allow(dead_code)]
 use demae::engine::*;
@@ -22,7 +22,7 @@ pub struct Table2 {
 pub static T2: LazyLock<Table2> = LazyLock::new(|| {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/specimens/argillaceous-sandstone.toml"
+        "/specimens/argillaceous-sandstone-table2.toml"
     );
     let scene = demae::scene::Scene::from_file(path.as_ref()).expect("the specimen file");
     Table2 {
