@@ -692,28 +692,7 @@ impl Scene {
                 None => None,
             };
         let output = output_settings(&f.output, path)?;
-        let (density, bulk_density) = match (s.density_kg_m3, s.bulk_density_kg_m3) {
-            (Some(d), None) => (pos("specimen.density_kg_m3", d)?, None),
-            (None, Some(b)) => {
-                let b = pos("specimen.bulk_density_kg_m3", b)?;
-                (b / (1.0 - s.porosity_guess), Some(b))
-            }
-            (Some(d), Some(_)) => {
-                return Err(bad(
-                    "specimen.density_kg_m3",
-                    d,
-                    "give the particle density or specimen.bulk_density_kg_m3, not both",
-                ))
-            }
-            (None, None) => {
-                return Err(SceneError::Invalid {
-                    path: path.to_string(),
-                    key: "specimen.density_kg_m3".into(),
-                    value: "(missing)".into(),
-                    why: "give the particle density, or specimen.bulk_density_kg_m3 for the specimen's bulk density".into(),
-                })
-            }
-        };
+        let (density, bulk_density) = densities(s, path)?;
         Ok(Scene {
             name: f.name.clone(),
             seed: f.seed,
@@ -723,14 +702,13 @@ impl Scene {
             ratio: s.radius_ratio,
             density,
             bulk_density,
-            pack_modulus: s
-                .pack_modulus_gpa
-                .map(|v| pos("specimen.pack_modulus_gpa", v).map(|v| v * 1e9))
-                .transpose()?,
-            pack_stiffness_ratio: s
-                .pack_stiffness_ratio
-                .map(|v| pos("specimen.pack_stiffness_ratio", v))
-                .transpose()?,
+            pack_modulus: optional_positive(path, "specimen.pack_modulus_gpa", s.pack_modulus_gpa)?
+                .map(|v| v * 1e9),
+            pack_stiffness_ratio: optional_positive(
+                path,
+                "specimen.pack_stiffness_ratio",
+                s.pack_stiffness_ratio,
+            )?,
             resolution_scale: scale,
             pack_stress: pos("specimen.pack_stress_mpa", s.pack_stress_mpa)? * 1e6,
             porosity_guess: s.porosity_guess,
@@ -967,6 +945,35 @@ fn output_settings(o: &OutputSection, path: &str) -> Result<OutputSettings, Scen
             color,
         }),
     })
+}
+
+/// The particle density the pack is made with and the bulk density asked for (if any): exactly
+/// one of `density_kg_m3` and `bulk_density_kg_m3`; with the bulk density, the pack starts from
+/// bulk / (1 − porosity_guess) and the run corrects it to the pack's porosity.
+fn densities(s: &SpecimenSection, path: &str) -> Result<(f64, Option<f64>), SceneError> {
+    match (s.density_kg_m3, s.bulk_density_kg_m3) {
+        (Some(d), None) => Ok((positive(path, "specimen.density_kg_m3", d)?, None)),
+        (None, Some(b)) => {
+            let b = positive(path, "specimen.bulk_density_kg_m3", b)?;
+            Ok((b / (1.0 - s.porosity_guess), Some(b)))
+        }
+        (Some(d), Some(_)) => Err(invalid(
+            path,
+            "specimen.density_kg_m3",
+            d,
+            "give the particle density or specimen.bulk_density_kg_m3, not both",
+        )),
+        (None, None) => Err(invalid(
+            path,
+            "specimen.density_kg_m3",
+            "(missing)",
+            "give the particle density, or specimen.bulk_density_kg_m3 for the specimen's bulk density",
+        )),
+    }
+}
+
+fn optional_positive(path: &str, key: &str, v: Option<f64>) -> Result<Option<f64>, SceneError> {
+    v.map(|v| positive(path, key, v)).transpose()
 }
 
 fn nonnegative(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
