@@ -1,18 +1,18 @@
-//! The calibration: the Broyden/Newton core on a synthetic model with a known answer (no DEM),
+//! The calibration: the trust-region Newton core on a synthetic model with a known answer (no DEM),
 //! `apply` on a scene, and on a tiny DEM scene: resume without re-running, emit → run → collect
 //! giving the rows an in-process calibration gives, the calibrated scene reading back with the
 //! input's comments.
 use demae::calibrate::{
-    apply, design, driver, solve, Method, Params, Point, Residuals, Tolerances, Vector,
+    apply, design, driver, solve, Method, Params, Point, Residuals, Start, Tolerances, Vector, M,
 };
 use demae::scene::Scene;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
 /// A synthetic response of the six parameters (E_c, σ̄c, c̄/σ̄c, φ̄, κ, μ): linear in places,
-/// mildly nonlinear (powers, products, logarithms) in others, with a root at X_STAR (with six
-/// parameters and five residuals the roots form a curve through it); residual 0 is exactly
-/// proportional to x₀ (like E to the modulus), and depends on κ as E does.
+/// mildly nonlinear (powers, products, logarithms) in others, with a root at X_STAR (six
+/// parameters, six stepped residuals: E level, q level, slope, ratio level, ratio trend, ν level);
+/// residual 0 is exactly proportional to x₀ (like E to the modulus), and depends on κ as E does.
 const X_STAR: Vector = [20.0, 10.0, 2.0, 30.0, 3.0, 0.8];
 fn model(x: &Vector) -> Residuals {
     let r = [
@@ -21,16 +21,54 @@ fn model(x: &Vector) -> Residuals {
             + 0.05 * (x[0] / 20.0 - 1.0),
         (x[3] / 30.0) * (1.0 + 0.1 * (x[2] / 2.0 - 1.0)) * (x[5] / 0.8).sqrt() - 1.0,
         (x[2] / 2.0).ln() - 0.3 * (x[1] / 10.0).ln() - 0.2 * (x[5] / 0.8).ln(),
+        0.5 * (x[3] / 30.0 - 1.0) - 0.3 * (x[5] / 0.8).ln(),
         0.05 * (x[4] / 3.0).ln(),
     ];
-    // the checked-only entries, as the worst per-pressure errors would be: a line's level and
-    // slope errors combined, and E's
+    // the checked-only entries, as the worst per-pressure values would be: a line's level and
+    // slope errors combined, E's, the ratios at the two ends of the trend, and ν's
     let worst_q = (r[1].abs() + 0.5 * r[2].abs()).max(r[1].abs());
-    [r[0], r[1], r[2], r[3], r[4], worst_q, r[0].abs()]
+    let half = 0.5 * r[4].abs();
+    [
+        r[0],
+        r[1],
+        r[2],
+        r[3],
+        r[4],
+        r[5],
+        worst_q,
+        r[0].abs(),
+        r[3] - half,
+        r[3] + half,
+        r[5].abs(),
+    ]
+}
+
+/// A residual vector, zero but for the given entries.
+fn res(entries: &[(usize, f64)]) -> Residuals {
+    let mut r = [0.0; M];
+    for &(i, v) in entries {
+        r[i] = v;
+    }
+    r
+}
+
+/// The length of the step a → b in design perturbations (as the trust radius measures it).
+fn scaled_length(a: &Vector, b: &Vector, m: &Method) -> f64 {
+    (0..6)
+        .map(|k| {
+            let s = if m.absolute[k] {
+                m.perturbation[k]
+            } else {
+                a[k] * m.perturbation[k]
+            };
+            ((b[k] - a[k]) / s).powi(2)
+        })
+        .sum::<f64>()
+        .sqrt()
 }
 
 #[test]
-fn broyden_newton_finds_a_root_of_a_synthetic_model() {
+fn newton_on_the_refitted_surface_finds_a_root_of_a_synthetic_model() {
     assert!(model(&X_STAR).iter().all(|r| r.abs() < 1e-12));
     let x0 = [14.4, 14.7, 0.63, 5.0, 2.5, 0.55];
     let m = Method {
@@ -49,9 +87,17 @@ fn broyden_newton_finds_a_root_of_a_synthetic_model() {
     assert!(m.tolerances.met(&last.r));
     assert_eq!(last.r, model(&last.x));
     assert_eq!(evaluations, 7 + last.iteration);
-    // every step stays in the bounds and changes a positive parameter by at most ×2, φ̄ by ≤ 15°
-    for w in out.iterates.windows(2) {
+    // every step stays in the bounds and changes a positive parameter by at most ×2, φ̄ by ≤ 15°,
+    // and is at most the largest trust radius long from the best point before it (1e-9: the
+    // radius scales a vector, rounding aside exactly)
+    let tol = Tolerances::default();
+    for (i, w) in out.iterates.windows(2).enumerate() {
         let (a, b) = (&w[0].x, &w[1].x);
+        let from = out.iterates[..=i]
+            .iter()
+            .min_by(|p, q| tol.scaled_norm(&p.r).total_cmp(&tol.scaled_norm(&q.r)))
+            .unwrap();
+        assert!(scaled_length(&from.x, b, &m) <= m.trust.1 + 1e-9);
         for k in [0, 1, 2, 4, 5] {
             assert!(b[k] <= 2.0 * a[k] + 1e-12 && b[k] >= a[k] / 2.0 - 1e-12);
         }
@@ -59,9 +105,13 @@ fn broyden_newton_finds_a_root_of_a_synthetic_model() {
         assert!((0.3..=5.0).contains(&b[2]));
     }
     // the same from a given Jacobian (`--start`): no design, one evaluation per step
-    let jac = out.jacobian.unwrap();
+    let start = Start {
+        x0,
+        jacobian: out.jacobian.unwrap(),
+        points: Vec::new(),
+    };
     let mut evaluations = 0;
-    let again = solve(&x0, &m, Some(&jac), |pts: &[Point]| {
+    let again = solve(&x0, &m, Some(&start), |pts: &[Point]| {
         evaluations += pts.len();
         Ok(Some(pts.iter().map(|p| model(&p.x)).collect()))
     })
@@ -84,13 +134,13 @@ fn a_worse_step_is_not_taken() {
         calls += 1;
         Ok(Some(
             pts.iter()
-                .map(|p| if calls == 2 { [5.0; 7] } else { model(&p.x) })
+                .map(|p| if calls == 2 { [5.0; M] } else { model(&p.x) })
                 .collect(),
         ))
     })
     .unwrap();
     let it = &out.iterates;
-    assert_eq!(it[1].r, [5.0; 7]);
+    assert_eq!(it[1].r, [5.0; M]);
     // step 2 was taken from x₀, not from the bad point: it differs from x₀ by at most one
     // clamped step (×2 / ±15°), which it would not from it[1] in general, and it is not it[1]
     assert_ne!(it[2].x, it[1].x);
@@ -114,18 +164,21 @@ fn an_evaluator_without_results_leaves_the_iteration_pending() {
     assert!((d[1].x[0] - 14.4 * 1.2).abs() < 1e-12);
     assert!((d[5].x[4] - 2.5 * 1.4).abs() < 1e-12);
     assert!((d[6].x[5] - 0.55 * 1.3).abs() < 1e-12);
-    // the default crack band is [2, 2.5] around 2.25; ν within 0.03
+    // every pressure's crack ratio in [2, 2.5] around 2.25 (entries 8, 9: the smallest and
+    // largest ln(ratio/2.25)); ν within 0.03 (5: the median error, 10: the worst)
     let t = Tolerances::default();
-    assert!(t.met(&[0.0, 0.0, 0.0, (2.01f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, (1.99f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, (2.51f64 / 2.25).ln(), 0.0, 0.0, 0.0]));
-    assert!(!t.met(&[0.051, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]));
-    assert!(t.met(&[0.0, 0.0, 0.0, 0.0, -0.029, 0.0, 0.0]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.031, 0.0, 0.0]));
+    let ln = |x: f64| (x / 2.25).ln();
+    assert!(t.met(&res(&[(8, ln(2.01)), (9, ln(2.49))])));
+    assert!(!t.met(&res(&[(8, ln(1.99)), (9, ln(2.2))])));
+    assert!(!t.met(&res(&[(8, ln(2.2)), (9, ln(2.51))])));
+    assert!(!t.met(&res(&[(0, 0.051)])));
+    assert!(t.met(&res(&[(5, -0.029), (10, 0.029)])));
+    assert!(!t.met(&res(&[(5, 0.031), (10, 0.031)])));
+    assert!(!t.met(&res(&[(10, 0.031)])));
     // every pressure's q_peak and E within 5 % of the lab mean at that σ3
-    assert!(t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.049, 0.049]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.051, 0.0]));
-    assert!(!t.met(&[0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.051]));
+    assert!(t.met(&res(&[(6, 0.049), (7, 0.049)])));
+    assert!(!t.met(&res(&[(6, 0.051)])));
+    assert!(!t.met(&res(&[(7, 0.051)])));
 }
 
 #[test]
@@ -421,7 +474,8 @@ fn scene_text_edits_keep_comments_and_insert_absent_keys() {
 
 /// The residuals of a simulated set equal to the lab means (Table 1) are zero where they must
 /// be (the line through the same four points is the target line: 1e-12 is float rounding), and
-/// one pressure's q_peak 10 % high shows as the worst q error, 0.1.
+/// one pressure's q_peak 10 % high shows as the worst q error, 0.1; a ratio that climbs with σ3
+/// shows as its trend and fails though the four tests' pooled ratio is in the band.
 #[test]
 fn residuals_of_the_lab_means_themselves() {
     use demae::calibrate::{residuals, PressureResult, Targets};
@@ -437,24 +491,102 @@ fn residuals_of_the_lab_means_themselves() {
             sigma3_mpa: t.pressures_mpa[k],
             q_peak_mpa: t.q_peak_mpa[k],
             e_gpa: t.e_gpa[k],
-            nu: t.nu,
+            nu: t.nu_per_pressure[k],
             tensile: 900,
             shear: 400,
         })
         .collect();
     let r = residuals(&per, &t).unwrap();
     for (k, v) in r.iter().enumerate() {
-        let want = if k == 3 {
-            (3600.5f64 / 1600.5 / 2.25).ln() // (T + ½)/(S + ½) over the four tests
+        let want = if [3, 8, 9].contains(&k) {
+            (900.5f64 / 400.5 / 2.25).ln() // (T + ½)/(S + ½) of each test
         } else {
             0.0
         };
         assert!((v - want).abs() < 1e-12, "r[{k}] = {v}, want {want}");
     }
+    assert!(Tolerances::default().met(&r));
     per[0].q_peak_mpa *= 1.1;
     let r = residuals(&per, &t).unwrap();
-    assert!((r[5] - 0.1).abs() < 1e-12, "{r:?}");
+    assert!((r[6] - 0.1).abs() < 1e-12, "{r:?}");
     assert!(!Tolerances::default().met(&r));
+    per[0].q_peak_mpa /= 1.1;
+    // 2.1 → 3.3 from 0.5 to 6 MPa (what φ̄ = 60°, μ = 0.25 gave): pooled 2.64 ... but per test
+    for (p, (tn, sh)) in
+        per.iter_mut()
+            .zip([(2100, 1000), (2500, 1000), (2900, 1000), (3300, 1000)])
+    {
+        (p.tensile, p.shear) = (tn, sh);
+    }
+    let r = residuals(&per, &t).unwrap();
+    let lr = |tn: f64| ((tn + 0.5) / 1000.5 / 2.25).ln();
+    assert!((r[4] - (lr(3300.0) - lr(2100.0))).abs() < 1e-12, "{r:?}");
+    assert!((r[8] - lr(2100.0)).abs() < 1e-12 && (r[9] - lr(3300.0)).abs() < 1e-12);
+    assert!((r[3] - 0.5 * (lr(2100.0) + lr(3300.0))).abs() < 1e-12);
+    assert!(!Tolerances::default().met(&r));
+    // one test's ν 0.04 above its lab mean: the median error stays 0, the worst is 0.04
+    for (p, (tn, sh)) in per.iter_mut().zip([(900, 400); 4]) {
+        (p.tensile, p.shear) = (tn, sh);
+    }
+    per[1].nu += 0.04;
+    let r = residuals(&per, &t).unwrap();
+    assert!(r[5].abs() < 1e-12 && (r[10] - 0.04).abs() < 1e-12, "{r:?}");
+    assert!(!Tolerances::default().met(&r));
+}
+
+/// The response surface through the points of an exactly linear model is that model's Jacobian,
+/// wherever the points are (1e-9: a 6×6 Cholesky solve of well-scaled numbers), with no ridge;
+/// with a ridge towards the true Jacobian it is the same; with a ridge towards zero and the points
+/// spanning only some directions, the others are left at zero sensitivity.
+#[test]
+fn the_response_surface_of_a_linear_model_is_its_jacobian() {
+    use demae::calibrate::{fit_jacobian, Jacobian, N};
+    let a: Jacobian = std::array::from_fn(|i| {
+        std::array::from_fn(|k| ((i * 7 + k * 3) % 11) as f64 * 0.01 - 0.05)
+    });
+    let lin = |x: &Vector| -> Residuals {
+        std::array::from_fn(|i| (0..N).map(|k| a[i][k] * x[k]).sum::<f64>() + 0.1 * i as f64)
+    };
+    let xs: Vec<Vector> = (0..9)
+        .map(|p| {
+            std::array::from_fn(|k| {
+                1.0 + ((p * 5 + k * 7) % 13) as f64 * 0.1 + (p == k) as u8 as f64
+            })
+        })
+        .collect();
+    let pts: Vec<(Vector, Residuals)> = xs.iter().map(|x| (*x, lin(x))).collect();
+    let mut m = Method {
+        ridge: 0.0,
+        ..Default::default()
+    };
+    for (name, ridge, prior) in [
+        ("no ridge", 0.0, [[0.0; N]; M]),
+        ("ridge to the truth", 0.5, a),
+    ] {
+        m.ridge = ridge;
+        let j = fit_jacobian(&pts, 3, &prior, &m);
+        for i in 0..M {
+            for k in 0..N {
+                assert!(
+                    (j[i][k] - a[i][k]).abs() < 1e-9,
+                    "{name}: J[{i}][{k}] {} vs {}",
+                    j[i][k],
+                    a[i][k]
+                );
+            }
+        }
+    }
+    // two points differing in parameter 0 only: its column is the model's, the rest zero
+    m.ridge = 1e-6;
+    let mut x1 = xs[0];
+    x1[0] *= 1.2;
+    let two = [(xs[0], lin(&xs[0])), (x1, lin(&x1))];
+    let j = fit_jacobian(&two, 0, &[[0.0; N]; M], &m);
+    for i in 0..M {
+        // the ridge (1e-6 against a weight 0.8) biases the column by ~1e-6 relative
+        assert!((j[i][0] - a[i][0]).abs() <= 1e-5 * a[i][0].abs().max(1e-3));
+        assert!(j[i][1..].iter().all(|v| v.abs() < 1e-12));
+    }
 }
 
 /// A parameter on its bound that the step pushes further is held, and the others take the
@@ -476,7 +608,8 @@ fn a_parameter_held_at_its_bound_leaves_the_step_to_the_others() {
     jac[1][1] = 0.01; // per MPa
     let mut r = [0.0; M];
     r[1] = -0.05; // wants φ̄ up (or σ̄c up)
-    let step = newton_step(&x, &r, &jac, &m);
+                  // no trust radius here (the active set is what is tested)
+    let step = newton_step(&x, &r, &jac, &m, f64::INFINITY);
     assert_eq!(step[3], 60.0, "φ̄ stays on its bound");
     // σ̄c alone closes the residual: Δσ̄c = 0.05 / 0.01 = 5 MPa (float rounding of an SVD: 1e-9)
     assert!((step[1] - 20.0).abs() < 1e-9, "{step:?}");

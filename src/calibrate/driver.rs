@@ -263,10 +263,14 @@ const RES_NAMES: [&str; M] = [
     "r_e",
     "r_q_level",
     "r_slope",
-    "r_crack_ratio",
+    "r_ratio_level",
+    "r_ratio_trend",
     "r_nu",
     "worst_q_error",
     "worst_e_error",
+    "ln_ratio_min",
+    "ln_ratio_max",
+    "worst_nu_error",
 ];
 const PER_NAMES: [&str; 5] = ["q_peak_mpa", "e_gpa", "nu", "tensile", "shear"];
 
@@ -283,7 +287,11 @@ impl Store {
         h
     }
 
-    fn load(path: PathBuf, pressures: &[f64]) -> Result<Store, CalibrateError> {
+    /// The records of `path` (none if it does not exist). The residual columns are computed
+    /// again from the per-pressure results against `targets`, so a folder written by a version
+    /// with other residuals (the same parameters and pressures) still loads.
+    fn load(path: PathBuf, targets: &Targets) -> Result<Store, CalibrateError> {
+        let pressures = &targets.pressures_mpa;
         let mut st = Store {
             path,
             pressures: pressures.to_vec(),
@@ -304,10 +312,11 @@ impl Store {
             .iter()
             .map(str::to_string)
             .collect();
-        if h != st.header() {
+        let want = st.header();
+        let fixed = 3 + N + 5 * pressures.len();
+        if h.len() < fixed + 1 || h[..fixed] != want[..fixed] || h.last() != want.last() {
             return Err(bad(format!(
-                "its columns {h:?} are not those of this calibration ({:?}): another lab file or pressures; use another --out",
-                st.header()
+                "its columns {h:?} are not those of this calibration ({want:?}): another lab file or pressures; use another --out"
             )));
         }
         for (k, row) in rd.records().enumerate() {
@@ -337,11 +346,8 @@ impl Store {
                 });
                 i += 5;
             }
-            let mut r = [0.0; M];
-            for v in r.iter_mut() {
-                *v = f(i)?;
-                i += 1;
-            }
+            let r = residuals(&per, targets).map_err(|e| bad(format!("row {}: {e}", k + 1)))?;
+            let i = h.len() - 1;
             st.rows.push(RunRecord {
                 job: JobResult {
                     iteration: f(0)? as usize,
@@ -500,7 +506,7 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
         ..Default::default()
     };
     let start = match &o.start {
-        Some(d) => Some(start_from(d, &method)?),
+        Some(d) => Some(start_from(d, &method, &targets, o.resolution)?),
         None => None,
     };
     let hash = fnv(&format!(
@@ -512,14 +518,13 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
     mkdir(&o.out)?;
     let state_path = o.out.join("state.json");
     open_state(&state_path, &hash, scene_path, o, &targets)?;
-    let store = Store::load(o.out.join("runs.csv"), &targets.pressures_mpa)?;
-    let store = Mutex::new(store);
+    let store = Mutex::new(open_store(o, &targets)?);
     if o.collect {
         collect(&o.out.join("jobs"), &store, &targets)?;
     }
     let emit = o.emit_jobs || o.collect;
     let x0 = match &start {
-        Some((x, _)) => *x,
+        Some(s) => s.x0,
         None => Params::from_scene(&base).to_vec(),
     };
     let mut made = 0usize;
@@ -530,42 +535,37 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
             f(m);
         }
     };
-    let outcome = solve(
-        &x0,
-        &method,
-        start.as_ref().map(|s| &s.1),
-        |pts: &[Point]| {
-            let mut missing = Vec::new();
-            {
-                let st = store.lock().expect("store");
-                for p in pts {
-                    match st.find(&Params::from_vec(p.x), o.resolution) {
-                        Some(_) => reused += 1,
-                        None => missing.push(p.clone()),
-                    }
-                }
-            }
-            if !missing.is_empty() {
-                if emit {
-                    emitted = emit_jobs(scene_path, &o.out, o, &targets, &missing)?;
-                    return Ok(None);
-                }
-                made += missing.len();
-                let make = |p: &Params| calibrated_scene(&text, scene_path, &base, p);
-                run_points(&make, &missing, o, &targets, &store, &say)?;
-            }
+    let outcome = solve(&x0, &method, start.as_ref(), |pts: &[Point]| {
+        let mut missing = Vec::new();
+        {
             let st = store.lock().expect("store");
-            Ok(Some(
-                pts.iter()
-                    .map(|p| {
-                        st.find(&Params::from_vec(p.x), o.resolution)
-                            .expect("evaluated")
-                            .residuals
-                    })
-                    .collect(),
-            ))
-        },
-    )?;
+            for p in pts {
+                match st.find(&Params::from_vec(p.x), o.resolution) {
+                    Some(_) => reused += 1,
+                    None => missing.push(p.clone()),
+                }
+            }
+        }
+        if !missing.is_empty() {
+            if emit {
+                emitted = emit_jobs(scene_path, &o.out, o, &targets, &missing)?;
+                return Ok(None);
+            }
+            made += missing.len();
+            let make = |p: &Params| calibrated_scene(&text, scene_path, &base, p);
+            run_points(&make, &missing, o, &targets, &store, &say)?;
+        }
+        let st = store.lock().expect("store");
+        Ok(Some(
+            pts.iter()
+                .map(|p| {
+                    st.find(&Params::from_vec(p.x), o.resolution)
+                        .expect("evaluated")
+                        .residuals
+                })
+                .collect(),
+        ))
+    })?;
     let state = State {
         scene_hash: hash,
         scene: absolute(scene_path),
@@ -591,10 +591,16 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
             .expect("the design gives an iterate")
             .clone();
         let p = Params::from_vec(best.x);
-        let toml = calibrated_text(&text, scene_path, &base, &p)?;
+        let st = store.lock().expect("store");
+        let mut toml = calibrated_text(&text, scene_path, &base, &p)?;
+        if let (Some(_), Some(row)) = (
+            &base.ae,
+            st.rows.iter().find(|r| r.job.params.to_vec() == best.x),
+        ) {
+            toml = with_measured_elastic(&toml, &row.job.per);
+        }
         let path = o.out.join("calibrated.toml");
         save(&path, toml.as_bytes())?;
-        let st = store.lock().expect("store");
         cal.wall_time_s = t0.elapsed().as_secs_f64();
         let md = report_md(scene_path, &lab, &cal, &method, &best, &st.rows, o);
         let rp = o.out.join("calibration.md");
@@ -608,20 +614,81 @@ pub fn calibrate(scene_path: &Path, o: &Options) -> Result<Calibration, Calibrat
     Ok(cal)
 }
 
-/// The best point and the Jacobian of the calibration in `dir` (`--start`).
-fn start_from(dir: &Path, m: &Method) -> Result<(Vector, super::Jacobian), CalibrateError> {
-    let path = dir.join("state.json");
-    let st: State = serde_json::from_str(&read(&path)?).map_err(|e| CalibrateError::File {
-        path: path.display().to_string(),
-        message: format!("--start: {e} (a calibration folder of this version?)"),
-    })?;
-    match (st.outcome.best(&m.tolerances), st.outcome.jacobian) {
-        (Some(best), Some(j)) if !st.outcome.pending => Ok((best.x, j)),
-        _ => Err(CalibrateError::Invalid(format!(
-            "--start {}: that calibration has not finished its design of experiments (no Jacobian yet)",
-            dir.display()
-        ))),
+/// `DIR/runs.csv`, with the runs of the `--start` calibration at this resolution added (they are
+/// this calibration's too: not run again).
+fn open_store(o: &Options, targets: &Targets) -> Result<Store, CalibrateError> {
+    let mut store = Store::load(o.out.join("runs.csv"), targets)?;
+    if let Some(d) = &o.start {
+        let from = Store::load(d.join("runs.csv"), targets)?;
+        for r in from
+            .rows
+            .into_iter()
+            .filter(|r| r.job.resolution == o.resolution)
+        {
+            if store.find(&r.job.params, r.job.resolution).is_none() {
+                store.rows.push(r);
+            }
+        }
+        store.save()?;
     }
+    Ok(store)
+}
+
+/// Where the calibration in `dir` leaves off (`--start`): its runs (`runs.csv`, residuals against
+/// this calibration's targets) at the resolution of its last run, the best of them, and the
+/// response surface fitted through them there ([`super::fit_jacobian`], no prior); its runs
+/// enter this calibration's fits if it is at the same resolution.
+fn start_from(
+    dir: &Path,
+    m: &Method,
+    targets: &Targets,
+    resolution: f64,
+) -> Result<super::Start, CalibrateError> {
+    let path = dir.join("runs.csv");
+    if !path.exists() {
+        return Err(CalibrateError::Invalid(format!(
+            "--start {}: no runs.csv there (not a calibration folder)",
+            dir.display()
+        )));
+    }
+    let st = Store::load(path, targets)?;
+    let res = st
+        .rows
+        .iter()
+        .max_by_key(|r| r.job.iteration)
+        .map(|r| r.job.resolution);
+    let pts: Vec<(Vector, Residuals)> = st
+        .rows
+        .iter()
+        .filter(|r| Some(r.job.resolution) == res)
+        .map(|r| (r.job.params.to_vec(), r.residuals))
+        .collect();
+    if pts.len() < N + 1 {
+        return Err(CalibrateError::Invalid(format!(
+            "--start {}: {} runs at its resolution; a response surface in {N} parameters needs at least {}",
+            dir.display(),
+            pts.len(),
+            N + 1
+        )));
+    }
+    let tol = &m.tolerances;
+    let best = (0..pts.len())
+        .min_by(|&a, &b| {
+            tol.scaled_norm(&pts[a].1)
+                .total_cmp(&tol.scaled_norm(&pts[b].1))
+        })
+        .expect("points");
+    // no prior: the points alone (the ridge then only keeps unspanned directions at zero)
+    let jacobian = super::fit_jacobian(&pts, best, &[[0.0; N]; M], m);
+    Ok(super::Start {
+        x0: pts[best].0,
+        jacobian,
+        points: if res == Some(resolution) {
+            pts.clone()
+        } else {
+            Vec::new()
+        },
+    })
 }
 
 /// Run the missing points, `o.jobs` at a time, each recorded as soon as it ends.
@@ -779,6 +846,19 @@ fn collect(jobs: &Path, store: &Mutex<Store>, targets: &Targets) -> Result<(), C
     Ok(())
 }
 
+/// The AE model's elastic constants set to the calibrated specimen's own: E the mean over the
+/// pressures, ν the median (the shear-wave speed that sets the events' durations then comes from
+/// the specimen, not from the lab). Changes nothing the calibration measured (it runs without AE).
+fn with_measured_elastic(toml: &str, per: &[super::PressureResult]) -> String {
+    let e = per.iter().map(|p| p.e_gpa).sum::<f64>() / per.len().max(1) as f64;
+    let nu = super::median_nu(per);
+    if !(e > 0.0 && nu > 0.0 && nu < 0.5) {
+        return toml.to_string();
+    }
+    let t = scene_text::set_key(toml, "ae", "shear_wave_young_gpa", &scene_text::float(e));
+    scene_text::set_key(&t, "ae", "shear_wave_poisson", &scene_text::float(nu))
+}
+
 /// The scene a run of the calibration evaluates: `calibrated_text` read back, so that it is
 /// exactly the scene the calibrated file gives (the keys through their file units; computing
 /// them in SI with [`apply`] can differ in the last bit, and a DEM run is chaotic enough for
@@ -909,14 +989,14 @@ fn report_md(
         tol.slope * 100.0
     ));
     s.push_str(&format!(
-        "| tensile : shear cracks | {:.3} | [{:.3}, {:.3}] |\n",
+        "| tensile : shear cracks at every σ3 | {:.3} | [{:.3}, {:.3}] |\n",
         t.crack_ratio,
         t.crack_ratio * tol.ratio_band.0,
         t.crack_ratio * tol.ratio_band.1
     ));
     s.push_str(&format!(
-        "| ν (median over the pressures) | {:.3} | ±{:.3} |\n",
-        t.nu, tol.nu
+        "| ν at every σ3 (the lab means {:?}; level: the median error) | {:.3} (mean) | ±{:.3} |\n",
+        t.nu_per_pressure, t.nu, tol.nu
     ));
     s.push_str(&format!(
         "| q_peak and E at each σ3 | the lab means {:?} MPa, {:?} GPa | ±{:.0} % |\n\n",
@@ -925,11 +1005,11 @@ fn report_md(
         tol.per_pressure * 100.0
     ));
     s.push_str(&match &o.start {
-        None => "## Method\n\nA one-factor design (the start point; +20 % on the modulus, σ̄c and c̄/σ̄c; +10° on φ̄; +40 % on κ; +30 % on μ) gives the initial Jacobian; then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus (E ∝ modulus).\n\n".to_string(),
-        Some(d) => format!("## Method\n\nStarted from the best point and the Jacobian of the calibration in `{}` (no design at this resolution); then Newton steps with Broyden updates, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus.\n\n", d.display()),
+        None => "## Method\n\nA one-factor design (the start point; +20 % on the modulus, σ̄c and c̄/σ̄c; +10° on φ̄; +40 % on κ; +30 % on μ) gives the initial Jacobian; then trust-region Newton steps on a linear response surface refitted through every run so far, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus (E ∝ modulus).\n\n".to_string(),
+        Some(d) => format!("## Method\n\nStarted from the best run of the calibration in `{}` and the response surface fitted through its runs (its runs at this resolution are reused); then trust-region Newton steps on the surface refitted through every run so far, clamped to ×2 per step (φ̄ ±15°) and to the physical bounds, each from the best point so far; the E row is exact in the modulus.\n\n", d.display()),
     });
     s.push_str(&format!(
-        "## Iterations\n\n{}\n\n| iteration | E_c (GPa) | σ̄c (MPa) | c̄/σ̄c | φ̄ (°) | κ | μ | E level | q level | r_slope | ln(ratio/target) | ν − ν_t | worst q | worst E | within tolerance |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
+        "## Iterations\n\n{}\n\n| iteration | E_c (GPa) | σ̄c (MPa) | c̄/σ̄c | φ̄ (°) | κ | μ | E level | q level | r_slope | ratio level | ratio trend | ν level | worst q | worst E | ln ratio min, max | worst ν | within tolerance |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
         if cal.outcome.converged {
             "Converged."
         } else {
@@ -938,7 +1018,7 @@ fn report_md(
     ));
     for it in &cal.outcome.iterates {
         s.push_str(&format!(
-            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:.4} | {:.4} | {} |\n",
+            "| {} | {:.4} | {:.4} | {:.4} | {:.3} | {:.3} | {:.3} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:+.4} | {:.4} | {:.4} | {:+.3}, {:+.3} | {:.3} | {} |\n",
             it.iteration,
             it.x[0],
             it.x[1],
@@ -953,6 +1033,10 @@ fn report_md(
             it.r[4],
             it.r[5],
             it.r[6],
+            it.r[7],
+            it.r[8],
+            it.r[9],
+            it.r[10],
             if it.converged { "yes" } else { "no" }
         ));
     }

@@ -8,38 +8,60 @@
 //! the strength's rise with σ3, measured in `calibration-notes.md`).
 //! [`apply`] puts them into a [`Scene`].
 //!
-//! The targets ([`Targets`]) come from a lab file in the form of Table 1: the lab means of E and
-//! q_peak at each calibration pressure, the slope of the line of the mean q_peak against σ3 (by
-//! [`crate::analysis::envelope::fit_line`]), the tensile:shear crack ratio (default 2.25, the
-//! paper's 2–2.5) and the mean lab ν. The residual vector ([`residuals`]) is
-//! `[E level, q level, k/k_t − 1, ln(ratio/ratio_t), ν − ν_t, worst q, worst E]`:
-//! a level is the mid-range (max + min)/2 of the per-pressure relative errors (value/lab − 1 at
-//! each σ3), zero when the errors are balanced, so that hitting it makes the worst pressure's
-//! error as small as the shape of the curve allows (the lab's q_peak–σ3 curve is convex and its
-//! E rises with σ3; the model's are straighter); ν is the median over the pressures (one test's
-//! lateral strain can be spoiled by a late membrane settling); the last two are the largest
-//! |q_peak/q_lab − 1| and |E/E_lab − 1| over the pressures. The Newton steps use the first five
-//! (levels, slope, ratio, ν: well conditioned); converged means all seven within tolerance, so
-//! every pressure's q_peak and E are within 5 % of the lab's.
+//! The targets ([`Targets`]) come from a lab file in the form of Table 1: the lab means of E,
+//! q_peak and ν at each calibration pressure, the slope of the line of the mean q_peak against σ3
+//! (by [`crate::analysis::envelope::fit_line`]) and the tensile:shear crack ratio (default 2.25,
+//! the paper's 2–2.5, which it reports at every pressure: "tensile cracks always played a dominant
+//! role"). The residual vector ([`residuals`]) has [`M`] entries:
 //!
-//! The method ([`solve`]) is a quasi-Newton (Broyden) iteration:
+//! | i | residual | |
+//! |---|---|---|
+//! | 0 | E level | stepped |
+//! | 1 | q_peak level | stepped |
+//! | 2 | k/k_t − 1 (q–σ3 slope) | stepped |
+//! | 3 | crack-ratio level: mid-range of ln(ratio_i/ratio_t) | stepped |
+//! | 4 | crack-ratio trend: ln ratio at the highest σ3 − at the lowest | stepped |
+//! | 5 | ν level: median of ν_i − ν_lab,i | stepped |
+//! | 6 | worst \|q_peak_i/q_lab,i − 1\| | checked |
+//! | 7 | worst \|E_i/E_lab,i − 1\| | checked |
+//! | 8, 9 | smallest and largest ln(ratio_i/ratio_t) | checked |
+//! | 10 | worst \|ν_i − ν_lab,i\| | checked |
+//!
+//! A level is the mid-range (max + min)/2 of the per-pressure errors, zero when they are balanced,
+//! so that hitting it makes the worst pressure's error as small as the shape of the curve allows
+//! (the lab's q_peak–σ3 curve is convex and its E rises with σ3; the model's are straighter); ν's
+//! is a median (one test's lateral strain can be spoiled by a late membrane settling). The ratio
+//! needs a trend as well as a level: with a high bond friction angle the shear cracks die out as
+//! σ3 rises and the ratio climbs (2.1 → 3.3 from 0.5 to 6 MPa at φ̄ = 60°, μ = 0.25); the particle
+//! friction and φ̄ turn it. The Newton steps use the first [`M_STEP`]; converged means every entry
+//! within tolerance ([`Tolerances`]): every pressure's q_peak and E within 5 % of the lab's, every
+//! pressure's ratio in the band and ν within 0.03.
+//!
+//! The method ([`solve`]) is a trust-region quasi-Newton iteration on a local linear response
+//! surface:
 //! 1. a one-factor design of experiments (the start point, and one run per parameter with that
-//!    parameter perturbed: +20 %, φ̄ +10°) gives the initial Jacobian by finite differences, a
-//!    local linear response surface; or the Jacobian comes from an earlier calibration
-//!    (`--start`, e.g. a coarse one continued at full resolution) and only its best point is run;
-//! 2. Newton steps `J·Δx = −r` (least squares through the SVD if J is singular), each clamped to
-//!    at most ×2 (÷2) per step for the positive parameters and ±15° for φ̄, then to the physical
-//!    bounds (moduli and strengths > 0, c̄/σ̄c in [0.3, 5], φ̄ in [0, 60°]);
-//! 3. after each step, Broyden's rank-one update `J += (Δr − JΔx)Δxᵀ/(ΔxᵀΔx)`;
+//!    parameter perturbed: +20 %, φ̄ +10°) gives the initial Jacobian by finite differences; or
+//!    the start comes from an earlier calibration (`--start`, e.g. a coarse one continued at full
+//!    resolution): its best point, and the response surface fitted through its runs;
+//! 2. after every run the Jacobian is refitted through all the points evaluated so far (weighted
+//!    least squares around the best point, each point weighted 1/(1 + d²/4) by its distance d in
+//!    design perturbations, with a small ridge towards the initial Jacobian,
+//!    [`fit_jacobian`]): unlike Broyden's rank-one update it uses every run, so a noisy or
+//!    far step cannot spoil what the others established;
+//! 3. Newton steps `J·Δx = −r` (least squares, least norm in scaled parameters through the SVD)
+//!    from the best point, at most `trust` design perturbations long (the trust radius, doubled
+//!    after a better point, halved after a worse one), each parameter clamped to ×2 (÷2) per
+//!    step for the positive parameters and ±15° for φ̄, then to the physical bounds (moduli and
+//!    strengths > 0, c̄/σ̄c in [0.3, 5], φ̄ in [0, 60°]), a parameter pushed through its bound
+//!    being held there (an active set);
 //! 4. a step that does not lower the scaled residual norm (each residual over its tolerance) is
-//!    not taken: the Jacobian keeps what it taught, and the next step starts again from the best
-//!    point (a backtracking safeguard: the responses are noisy and nonlinear).
+//!    not taken: its run still enters the fit, and the next step starts again from the best point.
 //!
 //! The E row is exact in the modulus: E is linear in the moduli at fixed stiffness ratios, radius
 //! multiplier and pack (`calibration-notes.md`), so `∂(E/E_t − 1)/∂M = (1 + r_E)/M`, and it does
-//! not depend on the strengths before the peak; those entries of J are set after every update
-//! (the κ entry is learnt). The iteration stops when every residual is within
-//! its tolerance ([`Tolerances`]) or after the maximum number of steps.
+//! not depend on the strengths before the peak; those entries of J are set after every fit
+//! (the κ and μ entries are learnt). The iteration stops when every residual is within
+//! its tolerance or after the maximum number of steps.
 //!
 //! [`driver`] runs the evaluations (in parallel, resumable, recorded in `runs.csv`, or emitted as
 //! self-contained jobs) and writes the calibrated scene and the report.
@@ -58,9 +80,9 @@ pub const N: usize = 6;
 /// A parameter or residual vector.
 pub type Vector = [f64; N];
 /// Number of residuals (targets).
-pub const M: usize = 7;
+pub const M: usize = 11;
 /// The residuals the Newton step solves for (the others are only checked).
-pub const M_STEP: usize = 5;
+pub const M_STEP: usize = 6;
 /// A residual vector.
 pub type Residuals = [f64; M];
 /// A Jacobian, row i = residual i, column j = parameter j.
@@ -208,6 +230,9 @@ pub struct Targets {
     pub crack_ratio: f64,
     /// Mean lab ν over the pressures.
     pub nu: f64,
+    /// Lab mean ν at each pressure.
+    #[serde(default)]
+    pub nu_per_pressure: Vec<f64>,
 }
 
 /// Default tensile:shear crack ratio target: the middle of the paper's 2–2.5.
@@ -235,7 +260,8 @@ impl Targets {
             .collect();
         let q: Vec<f64> = means.iter().map(|m| m.q_peak_mpa).collect();
         let e: Vec<f64> = means.iter().map(|m| m.e_gpa).collect();
-        let nu = means.iter().map(|m| m.nu).sum::<f64>() / means.len() as f64;
+        let nu_per: Vec<f64> = means.iter().map(|m| m.nu).collect();
+        let nu = nu_per.iter().sum::<f64>() / nu_per.len() as f64;
         let pts: Vec<(f64, f64)> = p.iter().copied().zip(q.iter().copied()).collect();
         let line = fit_line(&pts).map_err(|e| {
             CalibrateError::Invalid(format!("lab file {}: {e}", lab.file.display()))
@@ -264,6 +290,7 @@ impl Targets {
             slope: line.slope,
             crack_ratio: ratio,
             nu,
+            nu_per_pressure: nu_per,
         })
     }
 }
@@ -326,6 +353,18 @@ pub fn crack_ratio(per: &[PressureResult]) -> f64 {
     (t as f64 + 0.5) / (s as f64 + 0.5)
 }
 
+/// The index in `t` of the pressure σ3 of a result.
+fn lab_index(t: &Targets, sigma3_mpa: f64) -> Result<usize, CalibrateError> {
+    t.pressures_mpa
+        .iter()
+        .position(|&s| (s - sigma3_mpa).abs() < 1e-3)
+        .ok_or_else(|| {
+            CalibrateError::Invalid(format!(
+                "σ3 = {sigma3_mpa} MPa is not a pressure of the lab file"
+            ))
+        })
+}
+
 /// value/lab − 1 at each pressure, each against the lab mean at its σ3.
 fn relative_errors(
     per: &[PressureResult],
@@ -334,19 +373,7 @@ fn relative_errors(
     lab: &[f64],
 ) -> Result<Vec<f64>, CalibrateError> {
     per.iter()
-        .map(|p| {
-            let k = t
-                .pressures_mpa
-                .iter()
-                .position(|&s| (s - p.sigma3_mpa).abs() < 1e-3)
-                .ok_or_else(|| {
-                    CalibrateError::Invalid(format!(
-                        "σ3 = {} MPa is not a pressure of the lab file",
-                        p.sigma3_mpa
-                    ))
-                })?;
-            Ok(f(p) / lab[k] - 1.0)
-        })
+        .map(|p| Ok(f(p) / lab[lab_index(t, p.sigma3_mpa)?] - 1.0))
         .collect()
 }
 
@@ -361,9 +388,7 @@ fn largest_abs(v: &[f64]) -> f64 {
     v.iter().fold(0.0, |m, x| m.max(x.abs()))
 }
 
-/// The median ν over the pressures.
-pub fn median_nu(per: &[PressureResult]) -> f64 {
-    let mut v: Vec<f64> = per.iter().map(|p| p.nu).collect();
+fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(f64::total_cmp);
     match v.len() {
         0 => f64::NAN,
@@ -372,8 +397,20 @@ pub fn median_nu(per: &[PressureResult]) -> f64 {
     }
 }
 
-/// The residual vector of one evaluation (see the module doc). Its E level, the mid-range of
-/// the per-pressure relative errors of E, is exactly proportional to the modulus, as E is.
+/// The median ν over the pressures.
+pub fn median_nu(per: &[PressureResult]) -> f64 {
+    median(per.iter().map(|p| p.nu).collect())
+}
+
+/// ln of one test's tensile:shear ratio over the target, (T + ½)/(S + ½) (the ½ keeps the
+/// logarithm finite when a count is zero).
+fn ln_ratio(p: &PressureResult, target: f64) -> f64 {
+    ((p.tensile as f64 + 0.5) / (p.shear as f64 + 0.5) / target).ln()
+}
+
+/// The residual vector of one evaluation (the table in the module doc). Its E level, the
+/// mid-range of the per-pressure relative errors of E, is exactly proportional to the modulus,
+/// as E is.
 pub fn residuals(per: &[PressureResult], t: &Targets) -> Result<Residuals, CalibrateError> {
     let ee = relative_errors(per, t, |p| p.e_gpa, &t.e_gpa)?;
     let eq = relative_errors(per, t, |p| p.q_peak_mpa, &t.q_peak_mpa)?;
@@ -382,14 +419,32 @@ pub fn residuals(per: &[PressureResult], t: &Targets) -> Result<Residuals, Calib
     let pts: Vec<(f64, f64)> = per.iter().map(|p| (p.sigma3_mpa, p.q_peak_mpa)).collect();
     let line = fit_line(&pts)
         .map_err(|e| CalibrateError::Invalid(format!("the simulated q–σ3 line: {e}")))?;
+    let lr: Vec<f64> = per.iter().map(|p| ln_ratio(p, t.crack_ratio)).collect();
+    let (r_lo, r_hi) = range(&lr);
+    let by_sigma = |a: &&PressureResult, b: &&PressureResult| a.sigma3_mpa.total_cmp(&b.sigma3_mpa);
+    let trend = match (per.iter().min_by(by_sigma), per.iter().max_by(by_sigma)) {
+        (Some(a), Some(b)) => ln_ratio(b, t.crack_ratio) - ln_ratio(a, t.crack_ratio),
+        _ => f64::NAN,
+    };
+    let dnu: Vec<f64> = per
+        .iter()
+        .map(|p| {
+            let k = lab_index(t, p.sigma3_mpa)?;
+            Ok(p.nu - t.nu_per_pressure.get(k).copied().unwrap_or(t.nu))
+        })
+        .collect::<Result<_, CalibrateError>>()?;
     let r = [
         0.5 * (lo + hi),
         0.5 * (q_lo + q_hi),
         line.slope / t.slope - 1.0,
-        (crack_ratio(per) / t.crack_ratio).ln(),
-        median_nu(per) - t.nu,
+        0.5 * (r_lo + r_hi),
+        trend,
+        median(dnu.clone()),
         largest_abs(&eq),
         largest_abs(&ee),
+        r_lo,
+        r_hi,
+        largest_abs(&dnu),
     ];
     if r.iter().any(|x| !x.is_finite()) {
         return Err(CalibrateError::Invalid(format!(
@@ -408,9 +463,9 @@ pub struct Tolerances {
     pub q_level: f64,
     /// |k/k_t − 1|.
     pub slope: f64,
-    /// The crack ratio in [ratio_t·lo, ratio_t·hi] ([2, 2.5] for the default 2.25).
+    /// Every pressure's crack ratio in [ratio_t·lo, ratio_t·hi] ([2, 2.5] for the default 2.25).
     pub ratio_band: (f64, f64),
-    /// |ν − ν_t|.
+    /// |ν − ν_t| at every pressure (and so of the median).
     pub nu: f64,
     /// Every pressure's q_peak and E within this relative error of the lab mean at that σ3.
     pub per_pressure: f64,
@@ -432,26 +487,30 @@ impl Tolerances {
         r[0].abs() <= self.e
             && r[1].abs() <= self.q_level
             && r[2].abs() <= self.slope
-            && r[3] >= self.ratio_band.0.ln()
-            && r[3] <= self.ratio_band.1.ln()
-            && r[4].abs() <= self.nu
-            && r[5] <= self.per_pressure
+            && r[8] >= self.ratio_band.0.ln()
+            && r[9] <= self.ratio_band.1.ln()
+            && r[5].abs() <= self.nu
             && r[6] <= self.per_pressure
+            && r[7] <= self.per_pressure
+            && r[10] <= self.nu
     }
 
-    /// Σ (r_i / tolerance_i)², the crack ratio's tolerance half its band (in ln): the measure
-    /// the iteration lowers.
+    /// Σ (r_i / tolerance_i)² over the stepped residuals and the worst q, E and ν: the measure
+    /// the iteration lowers. The ratio level is measured from the band's centre (in ln) over half
+    /// its width, the trend over the whole width (a trend that wide leaves no room for the level).
     pub fn scaled_norm(&self, r: &Residuals) -> f64 {
-        let band = (self.ratio_band.1 / self.ratio_band.0).ln() / 2.0;
+        let width = (self.ratio_band.1 / self.ratio_band.0).ln();
         let centre = (self.ratio_band.1 * self.ratio_band.0).sqrt().ln();
         let scaled = [
             r[0] / self.e,
             r[1] / self.q_level,
             r[2] / self.slope,
-            (r[3] - centre) / band,
-            r[4] / self.nu,
-            r[5] / self.per_pressure,
+            (r[3] - centre) / (width / 2.0),
+            r[4] / width,
+            r[5] / self.nu,
             r[6] / self.per_pressure,
+            r[7] / self.per_pressure,
+            r[10] / self.nu,
         ];
         scaled.iter().map(|x| x * x).sum()
     }
@@ -472,6 +531,12 @@ pub struct Method {
     pub max_absolute_step: f64,
     /// Residual 0 is r = c·x₀ − 1 exactly (E linear in the modulus): keep that row of J exact.
     pub exact_row0: bool,
+    /// Initial and largest trust radius: the length of a step in design perturbations (each
+    /// parameter over its perturbation, relative ones at the point it steps from).
+    pub trust: (f64, f64),
+    /// Weight of the initial Jacobian in the refits ([`fit_jacobian`]), against points of
+    /// weight ≤ 1.
+    pub ridge: f64,
     pub tolerances: Tolerances,
 }
 impl Default for Method {
@@ -490,6 +555,8 @@ impl Default for Method {
             ],
             max_absolute_step: 15.0,
             exact_row0: true,
+            trust: (1.0, 4.0),
+            ridge: 0.05,
             tolerances: Tolerances::default(),
         }
     }
@@ -558,18 +625,24 @@ pub fn design(x0: &Vector, m: &Method) -> Vec<Point> {
     pts
 }
 
-/// The Newton step from `x` with residual `r` and Jacobian `jac`, clamped (see the module doc).
-/// With more parameters than residuals the step is the least-squares, least-norm solution in
-/// scaled parameters (each over its design perturbation: relative ones ×x, φ̄ in degrees), so
-/// that no parameter moves by more than the residuals ask for because of its unit.
-pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method) -> Vector {
-    let scale: Vector = std::array::from_fn(|k| {
+/// Each parameter's unit in the scaled coordinates at `x`: its design perturbation (relative
+/// ones times x, φ̄ in degrees).
+fn scales(x: &Vector, m: &Method) -> Vector {
+    std::array::from_fn(|k| {
         if m.absolute[k] {
             m.perturbation[k]
         } else {
             x[k].abs().max(1e-12) * m.perturbation[k]
         }
-    });
+    })
+}
+
+/// The Newton step from `x` with residual `r` and Jacobian `jac`, at most `radius` long in
+/// scaled parameters, clamped (see the module doc). The step is the least-squares, least-norm
+/// solution in scaled parameters (each over its design perturbation: relative ones ×x, φ̄ in
+/// degrees), so that no parameter moves by more than the residuals ask for because of its unit.
+pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method, radius: f64) -> Vector {
+    let scale = scales(x, m);
     let rv = SVector::<f64, M_STEP>::from_column_slice(&r[..M_STEP]);
     // a parameter the step would push through one of its physical bounds is held there and the
     // step solved again for the others (an active set): otherwise clamping it would throw away
@@ -588,9 +661,13 @@ pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method) -> Vec
             );
         let svd = j.svd(true, true);
         let eps = 1e-9 * svd.singular_values.max();
-        let dz = svd
+        let mut dz = svd
             .solve(&(-rv), eps)
             .unwrap_or_else(|_| SVector::<f64, N>::zeros());
+        let len = dz.norm();
+        if len > radius && len.is_finite() {
+            dz *= radius / len;
+        }
         let mut out = *x;
         let mut newly_held = false;
         for k in 0..N {
@@ -621,19 +698,42 @@ pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method) -> Vec
     }
 }
 
-/// Broyden's rank-one update of `jac` after the step `dx` changed the residuals by `dr`.
-pub fn broyden_update(jac: &mut Jacobian, dx: &Vector, dr: &Residuals) {
-    let dd: f64 = dx.iter().map(|d| d * d).sum();
-    if dd <= 0.0 {
-        return;
-    }
-    for i in 0..M {
-        let jdx: f64 = (0..N).map(|k| jac[i][k] * dx[k]).sum();
-        let c = (dr[i] - jdx) / dd;
-        for k in 0..N {
-            jac[i][k] += c * dx[k];
+/// The local linear response surface through the evaluated points `pts` around `pts[centre]`:
+/// each row of J minimises Σ_p w_p (r_p − r_c − J·(x_p − x_c))² + λ |(J − J₀)·S|², in scaled
+/// coordinates z = (x − x_c)/S (S = [`scales`] at x_c), with w_p = 1/(1 + |z_p|²/4) (the
+/// response is nonlinear: far points count less) and λ = `m.ridge` towards the initial Jacobian
+/// J₀ (it settles the directions the points do not span).
+pub fn fit_jacobian(
+    pts: &[(Vector, Residuals)],
+    centre: usize,
+    prior: &Jacobian,
+    m: &Method,
+) -> Jacobian {
+    let (xc, rc) = pts[centre];
+    let s = scales(&xc, m);
+    let mut a = SMatrix::<f64, N, N>::identity() * m.ridge;
+    let mut rhs = SMatrix::<f64, N, M>::zeros();
+    for k in 0..N {
+        for i in 0..M {
+            rhs[(k, i)] = m.ridge * prior[i][k] * s[k];
         }
     }
+    for (x, r) in pts {
+        let z: SVector<f64, N> = SVector::from_fn(|k, _| (x[k] - xc[k]) / s[k]);
+        let w = 1.0 / (1.0 + z.norm_squared() / 4.0);
+        a += z * z.transpose() * w;
+        for i in 0..M {
+            let dr = r[i] - rc[i];
+            for k in 0..N {
+                rhs[(k, i)] += w * z[k] * dr;
+            }
+        }
+    }
+    let g = a
+        .cholesky()
+        .map(|c| c.solve(&rhs))
+        .unwrap_or_else(|| SMatrix::<f64, N, M>::from_fn(|k, i| prior[i][k] * s[k]));
+    std::array::from_fn(|i| std::array::from_fn(|k| g[(k, i)] / s[k]))
 }
 
 fn exact_row0(jac: &mut Jacobian, x: &Vector, r: &Residuals) {
@@ -642,19 +742,30 @@ fn exact_row0(jac: &mut Jacobian, x: &Vector, r: &Residuals) {
     jac[0][1..4].fill(0.0);
 }
 
-/// The quasi-Newton iteration from `x0`. `eval` is given a batch of points (the design's
-/// N + 1, or x₀ alone when `start` gives the Jacobian, then one per step) and returns their
+/// Where a continued calibration starts (`--start`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Start {
+    /// The earlier calibration's best point.
+    pub x0: Vector,
+    /// Its response surface there (the initial Jacobian of this one).
+    pub jacobian: Jacobian,
+    /// Its runs at this calibration's resolution (empty at another): they enter the fits.
+    pub points: Vec<(Vector, Residuals)>,
+}
+
+/// The quasi-Newton iteration from `x0` (the module doc). `eval` is given a batch of points (the
+/// design's N + 1, or x₀ alone when `start` is given, then one per step) and returns their
 /// residuals in order, or `Ok(None)` when they are not available yet (jobs emitted): the outcome
 /// is then `pending`, and calling `solve` again once they are available replays the same points
 /// and goes on (the method is deterministic given the residuals).
 ///
 /// Each step goes from the best point so far (lowest [`Tolerances::scaled_norm`]); a step that
-/// is worse is recorded (its iterate is kept, and Broyden's update learns from it) but the next
-/// step starts again from the best point, with the Jacobian it has learnt.
+/// is worse is recorded (its iterate is kept, and the refit learns from it) but the next step
+/// starts again from the best point, with a halved trust radius.
 pub fn solve<E>(
     x0: &Vector,
     m: &Method,
-    start: Option<&Jacobian>,
+    start: Option<&Start>,
     mut eval: E,
 ) -> Result<Outcome, CalibrateError>
 where
@@ -679,23 +790,41 @@ where
         return Ok(out);
     };
     let r0 = rs[0];
-    let mut jac: Jacobian = [[0.0; N]; M];
-    match start {
-        Some(j) => jac = *j,
-        None => {
-            for k in 0..N {
-                let dx = pts[k + 1].x[k] - x0[k];
-                for i in 0..M {
-                    jac[i][k] = (rs[k + 1][i] - r0[i]) / dx;
-                }
-            }
+    let prior: Jacobian = match start {
+        Some(s) => s.jacobian,
+        None => std::array::from_fn(|i| {
+            std::array::from_fn(|k| (rs[k + 1][i] - r0[i]) / (pts[k + 1].x[k] - x0[k]))
+        }),
+    };
+    let mut data: Vec<(Vector, Residuals)> = Vec::new();
+    let add = |data: &mut Vec<(Vector, Residuals)>, x: Vector, r: Residuals| match data
+        .iter()
+        .position(|d| d.0 == x)
+    {
+        Some(i) => data[i].1 = r,
+        None => data.push((x, r)),
+    };
+    for &(x, r) in start.map_or(&[][..], |s| &s.points[..]) {
+        add(&mut data, x, r);
+    }
+    for (p, r) in pts.iter().zip(&rs) {
+        add(&mut data, p.x, *r);
+    }
+    let refit = |data: &[(Vector, Residuals)], x: &Vector, r: &Residuals| {
+        let c = data
+            .iter()
+            .position(|d| d.0 == *x)
+            .expect("the centre is a point");
+        let mut j = fit_jacobian(data, c, &prior, m);
+        if m.exact_row0 {
+            exact_row0(&mut j, x, r);
         }
-    }
-    if m.exact_row0 {
-        exact_row0(&mut jac, x0, &r0);
-    }
+        j
+    };
     let tol = &m.tolerances;
     let (mut x, mut r) = (*x0, r0);
+    let mut jac = refit(&data, &x, &r);
+    let mut radius = m.trust.0;
     let conv = tol.met(&r);
     out.iterates.push(Iterate {
         iteration: 0,
@@ -709,7 +838,7 @@ where
         return Ok(out);
     }
     for it in 1..=m.max_iterations {
-        let xn = newton_step(&x, &r, &jac, m);
+        let xn = newton_step(&x, &r, &jac, m, radius);
         let p = Point {
             iteration: it,
             label: format!("it{it}"),
@@ -720,9 +849,7 @@ where
             return Ok(out);
         };
         let rn = rn[0];
-        let dx: Vector = std::array::from_fn(|k| xn[k] - x[k]);
-        let dr: Residuals = std::array::from_fn(|k| rn[k] - r[k]);
-        broyden_update(&mut jac, &dx, &dr);
+        add(&mut data, xn, rn);
         let conv = tol.met(&rn);
         out.iterates.push(Iterate {
             iteration: it,
@@ -733,10 +860,11 @@ where
         if tol.scaled_norm(&rn) < tol.scaled_norm(&r) || conv {
             x = xn;
             r = rn;
+            radius = (2.0 * radius).min(m.trust.1);
+        } else {
+            radius /= 2.0;
         }
-        if m.exact_row0 {
-            exact_row0(&mut jac, &x, &r);
-        }
+        jac = refit(&data, &x, &r);
         out.jacobian = Some(jac);
         if conv {
             out.converged = true;
