@@ -245,7 +245,7 @@ impl Default for AeSection {
         AeSection {
             crack_speed_fraction: crate::ae::config::DEFAULT_CRACK_SPEED_FRACTION,
             mw_constant: crate::ae::moment::MW_CONSTANT_PAPER,
-            same_event_rule: "neighbours".into(),
+            same_event_rule: "contacts".into(),
             shear_wave_young_gpa: 21.34,
             shear_wave_poisson: 0.208,
         }
@@ -262,19 +262,36 @@ pub struct SensorsSection {
     pub vp_m_s: Option<f64>,
     #[serde(default = "pick_sigma")]
     pub pick_sigma_us: f64,
-    #[serde(default = "amp_k")]
-    pub amplitude_k: f64,
-    #[serde(default = "amp_alpha")]
-    pub attenuation_np_per_m: f64,
+    /// `"constant"` or `"crack_density"` (the forward model's vp falls with the crack density;
+    /// the locator keeps the constant one, as a lab system does).
+    #[serde(default = "velocity_constant")]
+    pub velocity: String,
+    #[serde(default = "amp_q")]
+    pub quality_factor: f64,
+    #[serde(default = "amp_sensitivity")]
+    pub sensitivity_db_ref_v_per_m_s: f64,
+    #[serde(default = "amp_gain")]
+    pub preamp_gain_db: f64,
+    #[serde(default = "amp_full_scale")]
+    pub full_scale_v: f64,
 }
 fn pick_sigma() -> f64 {
     crate::sensors::travel::DEFAULT_PICK_SIGMA_S * 1e6
 }
-fn amp_k() -> f64 {
-    crate::sensors::travel::AmplitudeModel::DEFAULT_K
+fn velocity_constant() -> String {
+    "constant".into()
 }
-fn amp_alpha() -> f64 {
-    crate::sensors::travel::AmplitudeModel::DEFAULT_ALPHA_NP_PER_M
+fn amp_q() -> f64 {
+    crate::sensors::travel::PhysicalAmplitude::DEFAULT_Q
+}
+fn amp_sensitivity() -> f64 {
+    crate::sensors::travel::PhysicalAmplitude::DEFAULT_SENSITIVITY_DB
+}
+fn amp_gain() -> f64 {
+    crate::sensors::travel::PhysicalAmplitude::DEFAULT_PREAMP_GAIN_DB
+}
+fn amp_full_scale() -> f64 {
+    crate::sensors::travel::PhysicalAmplitude::DEFAULT_FULL_SCALE_V
 }
 
 #[derive(Debug, Clone, Deserialize)]
@@ -350,6 +367,7 @@ impl Default for ServoSettings {
 /// The AE model's settings (the scene's `[ae]`).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct AeSettings {
+    pub same_event_rule: crate::ae::config::SameEventRule,
     pub crack_speed_fraction: f64,
     pub mw_constant: f64,
     /// The elastic constants the AE model's shear-wave speed comes from [Pa], [-].
@@ -364,8 +382,12 @@ pub struct SensorSettings {
     /// None: from the run's measured E, ν and bulk density.
     pub vp: Option<f64>,
     pub pick_sigma: f64,
-    pub amplitude_k: f64,
-    pub attenuation_np_per_m: f64,
+    /// Whether the forward model's vp falls with the crack density.
+    pub damage_velocity: bool,
+    pub quality_factor: f64,
+    pub sensitivity_db: f64,
+    pub preamp_gain_db: f64,
+    pub full_scale_v: f64,
 }
 
 /// What a run writes besides its CSV files and summary (the scene's `[output]`).
@@ -854,6 +876,14 @@ fn invalid(path: &str, key: &str, value: impl std::fmt::Display, why: &str) -> S
     }
 }
 
+fn finite(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(invalid(path, key, v, "must be a finite number"))
+    }
+}
+
 fn positive(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
     if v > 0.0 && v.is_finite() {
         Ok(v)
@@ -863,14 +893,16 @@ fn positive(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
 }
 
 fn ae_settings(a: &AeSection, path: &str) -> Result<AeSettings, SceneError> {
-    if a.same_event_rule != "neighbours" {
-        return Err(invalid(
+    let rule = match a.same_event_rule.as_str() {
+        "contacts" => crate::ae::config::SameEventRule::Contacts,
+        "neighbours" => crate::ae::config::SameEventRule::Neighbours,
+        _ => return Err(invalid(
             path,
             "ae.same_event_rule",
             format!("{:?}", a.same_event_rule),
-            "the only rule implemented is \"neighbours\" (a crack joins an open event when one of its particles is a source particle of the event or touches one)",
-        ));
-    }
+            "must be \"contacts\" (the paper's: a crack joins an open event when it occurs at a contact of one of the event's source particles) or \"neighbours\" (also when one of its particles touches a source particle)",
+        )),
+    };
     if !a.mw_constant.is_finite() {
         return Err(invalid(
             path,
@@ -888,6 +920,7 @@ fn ae_settings(a: &AeSection, path: &str) -> Result<AeSettings, SceneError> {
         ));
     }
     Ok(AeSettings {
+        same_event_rule: rule,
         crack_speed_fraction: positive(path, "ae.crack_speed_fraction", a.crack_speed_fraction)?,
         mw_constant: a.mw_constant,
         shear_wave_young: positive(path, "ae.shear_wave_young_gpa", a.shear_wave_young_gpa)? * 1e9,
@@ -915,8 +948,22 @@ fn sensor_settings(
         array,
         vp,
         pick_sigma: nonneg("sensors.pick_sigma_us", sn.pick_sigma_us)? * 1e-6,
-        amplitude_k: positive(path, "sensors.amplitude_k", sn.amplitude_k)?,
-        attenuation_np_per_m: nonneg("sensors.attenuation_np_per_m", sn.attenuation_np_per_m)?,
+        damage_velocity: match sn.velocity.as_str() {
+            "constant" => false,
+            "crack_density" => true,
+            other => {
+                return Err(invalid(
+                    path,
+                    "sensors.velocity",
+                    format!("{other:?}"),
+                    "must be \"constant\" or \"crack_density\" (vp falling with the crack density in the forward model)",
+                ))
+            }
+        },
+        quality_factor: positive(path, "sensors.quality_factor", sn.quality_factor)?,
+        sensitivity_db: finite(path, "sensors.sensitivity_db_ref_v_per_m_s", sn.sensitivity_db_ref_v_per_m_s)?,
+        preamp_gain_db: finite(path, "sensors.preamp_gain_db", sn.preamp_gain_db)?,
+        full_scale_v: positive(path, "sensors.full_scale_v", sn.full_scale_v)?,
     })
 }
 

@@ -3,6 +3,7 @@
 
 mod common;
 use common::ae_mock::MockProbe;
+use demae::ae::config::SameEventRule;
 use demae::ae::{AeCatalogue, AeConfig, AeMonitor, ForceProbe, InteractionKey, ShearWaveSpeed};
 use demae::engine::{Crack, CrackKind, Vec3};
 
@@ -18,8 +19,10 @@ fn mm(x: f64, y: f64, z: f64) -> Vec3 {
 
 /// vs = 2000 m/s, crack speed 1000 m/s: a crack between 1 mm spheres (zone radius = diameter
 /// = 2 mm) lasts 2 µs.
-fn monitor() -> AeMonitor {
-    AeMonitor::new(AeConfig::new(ShearWaveSpeed::Measured { vs_m_s: 2000.0 })).unwrap()
+fn monitor(rule: SameEventRule) -> AeMonitor {
+    let mut c = AeConfig::new(ShearWaveSpeed::Measured { vs_m_s: 2000.0 });
+    c.same_event_rule = rule;
+    AeMonitor::new(c).unwrap()
 }
 
 /// A mock specimen of 1 mm spheres and the bonds between given pairs (bond index = position in
@@ -67,8 +70,17 @@ impl Scene {
 
     /// Steps the scene `n_steps` times; at step `k` breaks the bonds scheduled for `k`.
     /// Returns the catalogue and the crack ids in the order the cracks were made.
-    fn run(mut self, schedule: &[(usize, u32)], n_steps: usize) -> AeCatalogue {
-        let mut m = monitor();
+    fn run(self, schedule: &[(usize, u32)], n_steps: usize) -> AeCatalogue {
+        self.run_with(SameEventRule::default(), schedule, n_steps)
+    }
+
+    fn run_with(
+        mut self,
+        rule: SameEventRule,
+        schedule: &[(usize, u32)],
+        n_steps: usize,
+    ) -> AeCatalogue {
+        let mut m = monitor(rule);
         for k in 1..=n_steps {
             self.probe.step(DT);
             let mut cracks = Vec::new();
@@ -209,19 +221,26 @@ fn a_crack_not_linked_to_the_source_particles_starts_its_own_event() {
     assert_eq!(cat.crack_event, vec![0, 1]);
 }
 
-/// Same geometry, but P is a neighbour of source particle B (a contact between them): the crack
-/// now joins the event.
+/// Same geometry, but P is a neighbour of source particle B (a contact between them): under the
+/// paper's rule (the default, `contacts`) the crack P–P' is not at a contact of A or B, so it
+/// starts its own event; under the wider `neighbours` rule it joins.
 #[test]
-fn a_crack_at_a_neighbour_of_a_source_particle_joins() {
+fn a_crack_at_a_neighbour_of_a_source_particle_joins_only_under_the_wider_rule() {
     let centres = [
         (-1.0, 0.0, 0.0),
         (1.0, 0.0, 0.0),
         (0.0, 1.8, 1.0),
         (0.0, 1.8, -1.0),
     ];
-    let mut scene = Scene::new(&centres, &[(0, 1), (2, 3)]);
-    scene.touch(1, 2);
-    let cat = scene.run(&[(10, 0), (12, 1)], 60);
+    let make = || {
+        let mut scene = Scene::new(&centres, &[(0, 1), (2, 3)]);
+        scene.touch(1, 2);
+        scene
+    };
+    let cat = make().run(&[(10, 0), (12, 1)], 60);
+    assert_eq!(cat.same_event_rule, SameEventRule::Contacts);
+    assert_eq!(cat.crack_event, vec![0, 1]);
+    let cat = make().run_with(SameEventRule::Neighbours, &[(10, 0), (12, 1)], 60);
     assert_eq!(cat.crack_event, vec![0, 0]);
     assert_eq!(cat.events[0].n_source_particles, 4);
 }
@@ -252,7 +271,7 @@ fn a_crack_fitting_two_events_joins_the_earliest() {
 fn idle_steps_do_not_query_the_engine() {
     let centres = [(-1.0, 0.0, 0.0), (1.0, 0.0, 0.0)];
     let mut scene = Scene::new(&centres, &[(0, 1)]);
-    let mut m = monitor();
+    let mut m = monitor(SameEventRule::default());
     for _ in 0..100 {
         scene.probe.step(DT);
         m.on_step(&scene.probe, &[], 0.0);
@@ -318,7 +337,11 @@ fn events_csv_has_one_row_per_event_in_mm() {
     assert_eq!(lines.len(), 1 + cat.events.len());
     let cols: Vec<&str> = lines[2].split(',').collect();
     assert_eq!(cols.len(), lines[0].split(',').count());
-    assert_eq!(cols.len(), 26);
+    assert_eq!(cols.len(), 29);
+    // the internal bonds are skipped: no moment, so both magnitudes are −∞ (the 2D conversion's
+    // known answer is tested in `ae::moment`); the source diameter is the spheres' 2 mm
+    assert_eq!((cols[12], cols[26]), ("-inf", "-inf"));
+    assert_eq!(cols[27], "2.0000");
     // event 1 is the crack P–Q at (0, 1.8, 0) mm; printed with 6 decimals
     let y_mm: f64 = cols[6].parse().unwrap();
     assert!((y_mm - 1.8).abs() < 1e-6);

@@ -91,6 +91,9 @@ fn event(id: u64, start: f64, strain: f64, mw: f64, n_cracks: usize) -> AeEvent 
         n_source_particles: 2,
         m0: 10f64.powf(1.5 * (mw + 6.0)),
         mw,
+        source_diameter_m: 2.7e-3,
+        mw_2d: demae::ae::moment::moment_magnitude_2d(10f64.powf(1.5 * (mw + 6.0)), 2.7e-3, 6.0),
+        late_baselines: 0,
         tensor: TensorComponents {
             m_xx: 1.0,
             m_yy: 0.0,
@@ -171,6 +174,7 @@ fn cracks_per_event_cumulative_curve_and_summary() {
         crack_speed_fraction: 0.5,
         mw_constant: 6.0,
         ambiguous_cracks: 0,
+        same_event_rule: Default::default(),
     };
     let s = summarise(&cat, None);
     assert_eq!((s.n_events, s.n_cracks, s.max_cracks_per_event), (7, 11, 4));

@@ -72,10 +72,16 @@ fn bad_section_values_name_the_key_and_the_value() {
             "0",
         ),
         (
-            "same_event_rule = \"neighbours\"",
             "same_event_rule = \"contacts\"",
+            "same_event_rule = \"nearby\"",
             "ae.same_event_rule",
-            "contacts",
+            "nearby",
+        ),
+        (
+            "quality_factor = 50.0",
+            "quality_factor = -1.0",
+            "sensors.quality_factor",
+            "-1",
         ),
         (
             "crack_speed_fraction = 0.5",
@@ -254,6 +260,10 @@ fn the_main_scene_is_the_table2_scene_calibrated() {
     }
     for k in ["modulus_pa", "stiffness_ratio", "friction"] {
         m["contact"][k] = t["contact"][k].clone();
+    }
+    // the AE model's elastic constants: the calibrated specimen's own E and ν
+    for k in ["shear_wave_young", "shear_wave_poisson"] {
+        m["ae"][k] = t["ae"][k].clone();
     }
     for k in [
         "modulus_pa",

@@ -311,7 +311,7 @@ fn locate_command_writes_located_csv() {
         seed: 1,
     };
     let mut text = hits_csv(&synthesize_hits(&events, &array, &cfg).unwrap());
-    text.push_str("9,S1,0.7,50,true\n9,S2,0.70001,50,true\n9,S3,0.70002,30,false\n");
+    text.push_str("9,S1,0.7,50,true,\n9,S2,0.70001,50,true,\n9,S3,0.70002,30,false,\n");
     std::fs::write(dir.join("picks.csv"), text).unwrap();
     std::fs::write(
         dir.join("origins.csv"),

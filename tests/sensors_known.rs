@@ -91,7 +91,7 @@ fn resolution_map_of_the_paper_array() {
 
 /// The catalogue pipeline: hits for every (event, sensor), location, distance to the DEM origin.
 ///
-/// 300 events uniform in the core, M0 log-uniform over 1e-3..1e2 N·m: the weakest are heard by
+/// 300 events uniform in the core, M0 log-uniform over 1e-8..1e-3 N·m: the weakest are heard by
 /// fewer than 4 sensors and come back as too few hits. With exact arrivals and the forward
 /// velocity every located event is within 1e-3 mm of its origin. With a velocity that falls with
 /// crack density (ε = 0.1, β = 1.11: vp 11 % lower) a locator that keeps the intact vp (as a lab
@@ -109,7 +109,8 @@ fn catalogue_pipeline_reports_share_and_errors() {
             continue;
         }
         let z = rng.random_range(0.0..0.1);
-        let m0 = 10f64.powf(rng.random_range(-3.0..2.0));
+        // small enough that the weakest fall below 40 dB at the far sensors
+        let m0 = 10f64.powf(rng.random_range(-8.0..-3.0));
         let mut ev = SourceEvent::new(id, id as f64 * 1e-3, Vector3::new(x, y, z), m0);
         ev.crack_density = 0.1;
         events.push(ev);
@@ -176,7 +177,9 @@ fn catalogue_pipeline_reports_share_and_errors() {
     let dir = std::env::temp_dir().join(format!("demae-sensors-pipe-{}", std::process::id()));
     demae::output::sensor_files::save_catalogue_report(&dir, &rep).unwrap();
     let hits = std::fs::read_to_string(dir.join("hits.csv")).unwrap();
-    assert!(hits.starts_with("event_id,sensor_id,arrival_s,amplitude_db,recorded\n"));
+    assert!(hits.starts_with(
+        "event_id,sensor_id,arrival_s,amplitude_db,recorded,amplitude_unclipped_db\n"
+    ));
     assert_eq!(hits.lines().count(), 1 + 6 * 300);
 
     let mut dup = events[..2].to_vec();

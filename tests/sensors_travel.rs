@@ -1,9 +1,8 @@
-//! Forward model: velocity, amplitude and threshold, pick noise.
+//! Forward model: velocity, pick noise, bad inputs (amplitudes: `sensors_amplitude.rs`).
 
-use demae::sensors::travel::{beta_dry_penny_cracks, default_vp, lambert_w0, DEFAULT_PICK_SIGMA_S};
+use demae::sensors::travel::{beta_dry_penny_cracks, default_vp, DEFAULT_PICK_SIGMA_S};
 use demae::sensors::{
-    synthesize_hits, vp_from_elastic, AmplitudeModel, LocateConfig, LocateStatus, Locator,
-    SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
+    synthesize_hits, vp_from_elastic, SensorArray, SourceEvent, SynthConfig, VelocityModel,
 };
 use nalgebra::Vector3;
 
@@ -57,77 +56,6 @@ fn crack_density_beta_is_the_dilute_slope() {
         beta: 1.1,
     };
     assert!((v.vp_at(0.1) - 3000.0 * 0.89).abs() < 1e-9);
-}
-
-#[test]
-fn lambert_w_inverts_w_exp_w() {
-    for x in [1e-12, 1e-3, 0.3, 1.0, std::f64::consts::E, 10.0, 1e3, 1e8] {
-        let w = lambert_w0(x);
-        assert!((w * w.exp() - x).abs() <= 1e-13 * x, "x {x}: w {w}");
-    }
-}
-
-/// Threshold logic with the analytic threshold distance.
-///
-/// Without attenuation r_th = K M0 / (1 µV · 10^(T/20)): for K = 1e-5, M0 = 1 N·m, T = 40 dB,
-/// r_th = 0.1 m exactly (the documented calibration). With attenuation r_th = W0(α q)/α; the
-/// amplitude there equals the threshold to rounding (1e-9 dB).
-///
-/// An event at (0, 0, 20 mm) is 25 mm from S1, S2, 39.05 mm from S3, S4, 65 mm from S5, S6.
-/// With M0 chosen so that r_th = 50 mm, exactly S1–S4 record it; with r_th = 20 mm none does and
-/// the locator reports too few hits.
-#[test]
-fn amplitude_threshold_and_threshold_distance() {
-    let no_att = AmplitudeModel {
-        k_v_m_per_nm: 1e-5,
-        alpha_np_per_m: 0.0,
-    };
-    assert!((no_att.threshold_distance_m(1.0, 40.0) - 0.1).abs() < 1e-15);
-    assert!((no_att.amplitude_db(1.0, 0.1) - 40.0).abs() < 1e-9);
-    // 1/r spreading: doubling the distance costs 20 log10 2 = 6.0206 dB.
-    let d = no_att.amplitude_db(3.0, 0.02) - no_att.amplitude_db(3.0, 0.04);
-    assert!((d - 20.0 * 2f64.log10()).abs() < 1e-9);
-
-    let amp = AmplitudeModel::default();
-    for m0 in [0.05, 1.0, 13.3, 178.0] {
-        let r = amp.threshold_distance_m(m0, 40.0);
-        assert!(
-            (amp.amplitude_db(m0, r) - 40.0).abs() < 1e-9,
-            "m0 {m0}: r {r}"
-        );
-    }
-    // Attenuation: α r dB-equivalent 8.686·α·r on top of spreading.
-    let att = amp.amplitude_db(1.0, 0.05) - no_att.amplitude_db(1.0, 0.05);
-    assert!((att + 20.0 * std::f64::consts::LOG10_E * amp.alpha_np_per_m * 0.05).abs() < 1e-9);
-
-    let array = SensorArray::paper_six();
-    let x = Vector3::new(0.0, 0.0, 0.02);
-    // M0 with r_th = 50 mm: K M0 e^(−α r)/r = V_th at r = 0.05.
-    let v_th = 1e-6 * 10f64.powf(40.0 / 20.0);
-    let m0_50 = v_th * 0.05 * (amp.alpha_np_per_m * 0.05).exp() / amp.k_v_m_per_nm;
-    assert!((amp.threshold_distance_m(m0_50, 40.0) - 0.05).abs() < 1e-12);
-    let cfg = SynthConfig {
-        amplitude: amp,
-        pick_sigma_s: 0.0,
-        ..SynthConfig::default()
-    };
-    let ev = vec![SourceEvent::new(1, 0.0, x, m0_50)];
-    let hits = synthesize_hits(&ev, &array, &cfg).unwrap();
-    let rec: Vec<bool> = hits.iter().map(|h| h.recorded).collect();
-    assert_eq!(rec, [true, true, true, true, false, false]);
-    for (h, s) in hits.iter().zip(&array.sensors) {
-        let r = (s.position - x).norm();
-        assert_eq!(h.recorded, r < 0.05);
-    }
-
-    let m0_20 = v_th * 0.02 * (amp.alpha_np_per_m * 0.02).exp() / amp.k_v_m_per_nm;
-    let ev = vec![SourceEvent::new(2, 0.0, x, m0_20)];
-    let hits = synthesize_hits(&ev, &array, &cfg).unwrap();
-    assert!(hits.iter().all(|h| !h.recorded));
-    let loc = Locator::new(LocateConfig::new(default_vp(), Specimen::PAPER)).unwrap();
-    let l = loc.locate_hits(&hits, &array);
-    assert_eq!(l.status, LocateStatus::TooFewHits);
-    assert!(l.position.is_none());
 }
 
 /// Pick noise: deterministic for a seed, different for another seed, and with the set standard

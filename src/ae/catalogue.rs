@@ -27,8 +27,15 @@ pub struct AeEvent {
     pub n_source_particles: u32,
     /// Scalar moment of the event's tensor, `sqrt(Σ λ²/2)` \[N·m\].
     pub m0: f64,
-    /// Moment magnitude `(2/3) log10(M0) − c` (−∞ if M0 = 0).
+    /// Moment magnitude `(2/3) log10(M0) − c` (−∞ if M0 = 0): the physical, 3D value.
     pub mw: f64,
+    /// Mean diameter of the source particles \[m\].
+    pub source_diameter_m: f64,
+    /// The magnitude a unit-thickness 2D model would give the same event
+    /// ([`super::moment::moment_magnitude_2d`]): for comparison with 2D-PFC studies only.
+    pub mw_2d: f64,
+    /// Source particles measured from later than the event's start ([`super::cluster`]).
+    pub late_baselines: u32,
     /// The moment tensor at the step of largest M0 \[N·m\].
     pub tensor: TensorComponents,
     /// Its eigenvalues, decreasing \[N·m\].
@@ -64,6 +71,8 @@ pub struct AeCatalogue {
     pub mw_constant: f64,
     /// Cracks that fitted more than one open event (they joined the earliest).
     pub ambiguous_cracks: u32,
+    /// The same-event rule the events were grouped by.
+    pub same_event_rule: super::config::SameEventRule,
 }
 
 impl AeCatalogue {

@@ -10,12 +10,32 @@
 //!   all three hold:
 //!   1. time: `t_k ≤ end(E)` (within the event's duration);
 //!   2. space: `x_k ∈ ⋃_{j ∈ E} Z_j` (inside the event's zone, the union of its cracks' zones);
-//!   3. mechanics: `a` or `b` is a source particle of `E` or a neighbour of one (a particle that
-//!      has an interaction with a source particle now or at the end of the step before).
-//! * On joining, `E` takes the new crack's source particles (with their force baselines taken
-//!   from the step the crack formed), its zone becomes `Z_E ∪ Z_k`, its centre the geometric centre
-//!   (mean position) of all its cracks, and `end(E) ← max(end(E), t_k + T_k)`.
+//!   3. mechanics, by the scene's [`SameEventRule`]:
+//!      * `contacts` (the paper's, default): `a` or `b` is a source particle of `E`, i.e. the
+//!        crack occurs at another contact point of the event's source particles ("Only when new
+//!        cracks occur at other contact points of the source particles (Particles A and B) are
+//!        they likely to be the same AE event");
+//!      * `neighbours` (wider): or `a` or `b` is a neighbour of one (a particle that has an
+//!        interaction with a source particle now or at the end of the step before).
+//! * On joining, `E` takes the new crack's source particles, its zone becomes `Z_E ∪ Z_k`, its
+//!   centre the geometric centre (mean position) of all its cracks, and
+//!   `end(E) ← max(end(E), t_k + T_k)`.
 //! * A crack that fits no open event starts a new one with `end = t_k + T_k`.
+//!
+//! # Force baselines: the change since the event began
+//!
+//! The moment tensor is the change of the forces since the event began, for every source
+//! particle, also one that joins later. When an event starts, the forces just before its crack
+//! are kept for its two source particles and for every particle they interact with (the
+//! *candidates*: under the `contacts` rule the next source particle is one of them). A particle
+//! that joins as a source takes its candidate baseline, so it is measured against the event's
+//! start; the neighbours of a new source particle become candidates with the forces of that
+//! moment (the state just before its crack; the engine keeps no older one), which is the event's
+//! start for the first ring and a later time for the second. A source particle with no candidate
+//! baseline (possible under the `neighbours` rule) takes the forces just before its own crack;
+//! [`super::AeEvent::late_baselines`] counts both kinds of later baseline, so a run says how often
+//! a source was measured from later than the event's start. The interactions include the
+//! platens (walls) and the membrane.
 //!
 //! When a crack joins, the centre moves, and the arms of later steps are measured from the new
 //! centre. The tensor changes little by it: `M_ij` shifts by `−c_j Σ ΔF_i`, and the net force
@@ -33,11 +53,13 @@
 //! neighbourhoods contain the crack); the catalogue counts it in
 //! [`super::AeCatalogue::ambiguous_cracks`] so a run can say how often it happened.
 
+use super::config::SameEventRule;
 use super::moment::MomentTensor;
 use super::probe::{ForceProbe, Interaction, InteractionKey};
 use crate::engine::{CrackKind, Vec3};
 
-/// Force of one interaction on a source particle just before the particle's crack formed.
+/// Force of one interaction on a source particle just before the event began (or, see the module
+/// doc, the earliest time the monitor could see it).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Baseline {
     pub key: InteractionKey,
@@ -51,6 +73,8 @@ pub(crate) struct Baseline {
 pub(crate) struct Source {
     pub particle: u32,
     pub baseline: Vec<Baseline>,
+    /// Whether the baseline is the forces just before the event's first crack.
+    pub at_start: bool,
 }
 
 /// An event whose duration has not ended yet.
@@ -67,6 +91,10 @@ pub(crate) struct OpenEvent {
     pub n_tensile: u32,
     pub n_shear: u32,
     pub sources: Vec<Source>,
+    /// Baselines of the particles the source particles interact with, kept in case one joins.
+    pub candidates: Vec<Source>,
+    /// Σ of the source particles' diameters \[m\].
+    pub source_diameter_sum: f64,
     pub peak: MomentTensor,
     pub peak_m0: f64,
     pub peak_time: f64,
@@ -94,15 +122,20 @@ impl OpenEvent {
                 .any(|(c, r)| (x - c).norm_squared() <= r * r)
     }
 
-    /// Rule 3: one of `particles` is a source particle or a neighbour of one.
+    /// Rule 3: one of `particles` is a source particle (`contacts`) or a neighbour of one
+    /// (`neighbours`).
     pub fn involves<P: ForceProbe + ?Sized>(
         &self,
         probe: &P,
         particles: [u32; 2],
+        rule: SameEventRule,
         scratch: &mut Vec<Interaction>,
     ) -> bool {
         if particles.iter().any(|&p| self.is_source(p)) {
             return true;
+        }
+        if rule == SameEventRule::Contacts {
+            return false;
         }
         let hit = |list: &[Interaction]| list.iter().any(|i| particles.contains(&i.other));
         for s in &self.sources {

@@ -99,6 +99,29 @@ impl ShearWaveSpeed {
     }
 }
 
+/// Which cracks join an open event (paper section 2.2.2; [`super::cluster`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum SameEventRule {
+    /// The paper's: a crack within the event's duration and zone joins it only when it occurs
+    /// at another contact point of the event's source particles (one of its two particles is a
+    /// source particle).
+    #[default]
+    Contacts,
+    /// Wider: also when one of its particles touches a source particle (a neighbour).
+    Neighbours,
+}
+
+impl SameEventRule {
+    /// The scene's spelling.
+    pub fn name(self) -> &'static str {
+        match self {
+            SameEventRule::Contacts => "contacts",
+            SameEventRule::Neighbours => "neighbours",
+        }
+    }
+}
+
 /// Default crack speed as a fraction of the shear-wave speed: 0.5.
 ///
 /// Hazzard & Young (2002) set an event's duration as the time a crack running at half the
@@ -119,6 +142,8 @@ pub struct AeConfig {
     /// Constant `c` in `Mw = (2/3) log10(M0) − c`. Default 6.0, the paper's eq. (11);
     /// Hanks–Kanamori's is 6.07 ([`super::moment::MW_CONSTANT_HANKS_KANAMORI`]).
     pub mw_constant: f64,
+    /// Which cracks join an open event. Default [`SameEventRule::Contacts`], the paper's.
+    pub same_event_rule: SameEventRule,
 }
 
 impl AeConfig {
@@ -128,6 +153,7 @@ impl AeConfig {
             shear_wave,
             crack_speed_fraction: DEFAULT_CRACK_SPEED_FRACTION,
             mw_constant: super::moment::MW_CONSTANT_PAPER,
+            same_event_rule: SameEventRule::Contacts,
         }
     }
 

@@ -1,6 +1,6 @@
 //! The engine seen through [`ForceProbe`]: the AE layer depends on the engine, never the reverse.
 
-use super::probe::{ForceProbe, Interaction, InteractionKey};
+use super::probe::{ForceProbe, Interaction, InteractionKey, NOT_A_PARTICLE};
 use crate::engine::{Engine, Vec3};
 
 fn collect(e: &Engine, p: u32, previous: bool, out: &mut Vec<Interaction>) {
@@ -22,6 +22,14 @@ fn collect(e: &Engine, p: u32, previous: bool, out: &mut Vec<Interaction>) {
             });
         },
     );
+    e.for_each_external(p as usize, previous, |wall, point, force| {
+        out.push(Interaction {
+            key: wall.map_or(InteractionKey::Boundary, InteractionKey::Wall),
+            other: NOT_A_PARTICLE,
+            point,
+            force_on_particle: force,
+        });
+    });
 }
 
 impl ForceProbe for Engine {

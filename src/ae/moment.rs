@@ -108,6 +108,29 @@ pub fn moment_magnitude(m0: f64, constant: f64) -> f64 {
     }
 }
 
+/// The thickness a 2D PFC model gives its discs (PFC2D's default unit thickness) \[m\].
+pub const PFC2D_THICKNESS_M: f64 = 1.0;
+
+/// The magnitude a unit-thickness 2D model would assign to a 3D event of moment `m0` whose
+/// source particles are `source_diameter_m` across on average.
+///
+/// A 2D PFC model is a slab of discs `t = 1 m` thick ([`PFC2D_THICKNESS_M`]): its contact forces,
+/// and so its moments, are those of a source that extends 1 m out of the plane. A 3D source is
+/// only as deep as its particles, about one source-particle diameter `d`. At the same stresses,
+/// forces scale with the loaded length out of the plane, so the same event in the 2D model has
+/// `M0_2D = M0 · t / d`, and `Mw_2D = (2/3) log10(M0 · t / d) − c = Mw + (2/3) log10(t / d)`.
+/// Assumptions: the 2D model carries the same stresses as the 3D one in its plane, the source
+/// is as deep as one particle diameter (true for one crack; a many-crack event is deeper, and
+/// this then overstates its 2D magnitude slightly), and the 2D model's particles are the 3D ones
+/// (same size distribution). For d = 2.7 mm (this specimen's mean sphere) the shift is +1.71.
+pub fn moment_magnitude_2d(m0: f64, source_diameter_m: f64, constant: f64) -> f64 {
+    if m0 > 0.0 && source_diameter_m > 0.0 {
+        moment_magnitude(m0 * PFC2D_THICKNESS_M / source_diameter_m, constant)
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
 /// Scalar moment from a magnitude, the inverse of [`moment_magnitude`]: `M0 = 10^{1.5 (Mw + c)}`.
 pub fn scalar_moment_from_magnitude(mw: f64, constant: f64) -> f64 {
     10f64.powf(1.5 * (mw + constant))
@@ -141,6 +164,19 @@ impl From<&MomentTensor> for TensorComponents {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// M0 = 1 N·m from a source 2.5 mm deep: a unit-thickness 2D model carries 1/2.5e-3 = 400
+    /// times the force, so Mw_2D = (2/3) log10(400) − 6 = −4.2653; no moment gives −∞.
+    #[test]
+    fn two_d_equivalent_magnitude_of_a_known_event() {
+        let m = moment_magnitude_2d(1.0, 2.5e-3, MW_CONSTANT_PAPER);
+        assert!(
+            (m - (2.0 / 3.0 * 400f64.log10() - 6.0)).abs() < 1e-12,
+            "{m}"
+        );
+        assert!((m - moment_magnitude(1.0, 6.0) - 2.0 / 3.0 * 400f64.log10()).abs() < 1e-12);
+        assert_eq!(moment_magnitude_2d(0.0, 2.5e-3, 6.0), f64::NEG_INFINITY);
+    }
 
     #[test]
     fn double_couple_scalar_moment_is_its_eigenvalue() {

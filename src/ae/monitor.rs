@@ -5,7 +5,7 @@ use super::catalogue::{AeCatalogue, AeEvent};
 use super::cluster::{Baseline, OpenEvent, Source};
 use super::config::{AeConfig, AeError};
 use super::decompose::decompose;
-use super::moment::{moment_magnitude, MomentTensor, TensorComponents};
+use super::moment::{moment_magnitude, moment_magnitude_2d, MomentTensor, TensorComponents};
 use super::probe::{ForceProbe, Interaction};
 use crate::engine::Crack;
 
@@ -28,6 +28,7 @@ pub struct AeMonitor {
     scratch: Vec<Interaction>,
     pool: Vec<Vec<Baseline>>,
     matches: Vec<usize>,
+    others: Vec<u32>,
 }
 
 impl AeMonitor {
@@ -47,6 +48,7 @@ impl AeMonitor {
             scratch: Vec::with_capacity(32),
             pool: Vec::new(),
             matches: Vec::new(),
+            others: Vec::with_capacity(32),
         })
     }
 
@@ -126,6 +128,7 @@ impl AeMonitor {
             crack_speed_fraction: self.config.crack_speed_fraction,
             mw_constant: self.config.mw_constant,
             ambiguous_cracks: self.ambiguous,
+            same_event_rule: self.config.same_event_rule,
         }
     }
 
@@ -144,6 +147,7 @@ impl AeMonitor {
     fn close(&mut self, mut e: OpenEvent, truncated: bool) {
         let m: MomentTensor = e.peak;
         let c = e.centre();
+        let diameter = e.source_diameter_sum / e.sources.len().max(1) as f64;
         let ev = AeEvent {
             id: e.id,
             start_time: e.start_time,
@@ -156,6 +160,9 @@ impl AeMonitor {
             n_source_particles: e.sources.len() as u32,
             m0: e.peak_m0,
             mw: moment_magnitude(e.peak_m0, self.config.mw_constant),
+            source_diameter_m: diameter,
+            mw_2d: moment_magnitude_2d(e.peak_m0, diameter, self.config.mw_constant),
+            late_baselines: e.sources.iter().filter(|s| !s.at_start).count() as u32,
             tensor: TensorComponents::from(&m),
             eigenvalues: m.eigenvalues(),
             decomposition: decompose(&m),
@@ -163,7 +170,7 @@ impl AeMonitor {
             truncated,
             crack_ids: std::mem::take(&mut e.crack_ids),
         };
-        for s in e.sources.drain(..) {
+        for s in e.sources.drain(..).chain(e.candidates.drain(..)) {
             let mut b = s.baseline;
             b.clear();
             self.pool.push(b);
@@ -178,9 +185,10 @@ impl AeMonitor {
         let duration = zone_radius / self.crack_speed;
 
         self.matches.clear();
+        let rule = self.config.same_event_rule;
         for (k, e) in self.open.iter().enumerate() {
             if e.fits_in_time_and_space(c.time, &c.position)
-                && e.involves(probe, c.particles, &mut self.scratch)
+                && e.involves(probe, c.particles, rule, &mut self.scratch)
             {
                 self.matches.push(k);
             }
@@ -203,6 +211,8 @@ impl AeMonitor {
                     n_tensile: 0,
                     n_shear: 0,
                     sources: Vec::new(),
+                    candidates: Vec::new(),
+                    source_diameter_sum: 0.0,
                     peak: MomentTensor::zero(),
                     peak_m0: 0.0,
                     peak_time: c.time,
@@ -213,25 +223,63 @@ impl AeMonitor {
             }
         };
         let e = &mut self.open[k];
+        let starts = e.crack_ids.is_empty();
         e.add_crack(id, c.time, c.position, zone_radius, duration, c.kind);
         self.crack_event.push(e.id);
         for p in c.particles {
             if e.is_source(p) {
                 continue;
             }
-            let mut baseline = self.pool.pop().unwrap_or_default();
+            e.source_diameter_sum += 2.0 * probe.radius(p);
+            let src = match e.candidates.iter().position(|s| s.particle == p) {
+                Some(i) => e.candidates.swap_remove(i),
+                None => Source {
+                    particle: p,
+                    baseline: baseline_now(probe, p, &mut self.pool, &mut self.scratch),
+                    at_start: starts,
+                },
+            };
+            e.sources.push(src);
+        }
+        // the particles the new sources interact with: candidates, with the forces of now
+        // (for an event that starts now: its start)
+        for p in c.particles {
             probe.interactions_prev(p, &mut self.scratch);
-            baseline.extend(self.scratch.iter().map(|i| Baseline {
-                key: i.key,
-                other: i.other,
-                point: i.point,
-                force: i.force_on_particle,
-            }));
-            baseline.sort_unstable_by_key(|b| b.key);
-            e.sources.push(Source {
-                particle: p,
-                baseline,
-            });
+            self.others.clear();
+            self.others.extend(self.scratch.iter().map(|i| i.other));
+            for &o in &self.others {
+                if o == super::probe::NOT_A_PARTICLE
+                    || e.is_source(o)
+                    || e.candidates.iter().any(|s| s.particle == o)
+                {
+                    continue;
+                }
+                let baseline = baseline_now(probe, o, &mut self.pool, &mut self.scratch);
+                e.candidates.push(Source {
+                    particle: o,
+                    baseline,
+                    at_start: starts,
+                });
+            }
         }
     }
+}
+
+/// The forces on `p` just before the last step's cracks, sorted by key, in a pooled buffer.
+fn baseline_now<P: ForceProbe + ?Sized>(
+    probe: &P,
+    p: u32,
+    pool: &mut Vec<Vec<Baseline>>,
+    scratch: &mut Vec<Interaction>,
+) -> Vec<Baseline> {
+    let mut baseline = pool.pop().unwrap_or_default();
+    probe.interactions_prev(p, scratch);
+    baseline.extend(scratch.iter().map(|i| Baseline {
+        key: i.key,
+        other: i.other,
+        point: i.point,
+        force: i.force_on_particle,
+    }));
+    baseline.sort_unstable_by_key(|b| b.key);
+    baseline
 }

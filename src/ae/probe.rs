@@ -7,19 +7,25 @@
 
 use crate::engine::Vec3;
 
-/// Which interaction: a parallel bond (by index) or a contact between two particles (i < j).
+/// Which interaction: a parallel bond (by index), a contact between two particles (i < j), a
+/// wall (a platen, by index) or the boundaries (the membrane: their forces on a particle summed).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
 pub enum InteractionKey {
     Bond(u32),
     Contact(u32, u32),
+    Wall(u32),
+    Boundary,
 }
+
+/// [`Interaction::other`] of a wall or boundary interaction.
+pub const NOT_A_PARTICLE: u32 = u32::MAX;
 
 /// One active interaction of a particle `p`, as seen from `p`.
 #[derive(Clone, Copy, Debug)]
 pub struct Interaction {
     /// Which bond or contact this is.
     pub key: InteractionKey,
-    /// The other particle of the interaction.
+    /// The other particle of the interaction ([`NOT_A_PARTICLE`] for a wall or boundary).
     pub other: u32,
     /// Contact point \[m\] (for a bond, its centre).
     pub point: Vec3,
@@ -35,8 +41,9 @@ pub trait ForceProbe {
     fn radius(&self, p: u32) -> f64;
     /// Centre of particle `p` \[m\].
     fn position(&self, p: u32) -> Vec3;
-    /// Every active interaction of particle p (intact bonds and touching contacts) with its contact point
-    /// and the force it exerts on p, at the end of the last step. `out` is cleared first.
+    /// Every active interaction of particle p (intact bonds, touching contacts, walls and
+    /// boundaries) with its contact point and the force it exerts on p, at the end of the last
+    /// step. `out` is cleared first.
     fn interactions(&self, p: u32, out: &mut Vec<Interaction>);
     /// The same at the end of the step before the last one ("just before" the cracks of the last step).
     fn interactions_prev(&self, p: u32, out: &mut Vec<Interaction>);

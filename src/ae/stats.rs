@@ -297,8 +297,18 @@ pub struct AeSummary {
     /// Mean ISO / DC / CLVD % of events whose cracks are all tensile, and all shear.
     pub mean_decomposition_tensile_events: Option<[f64; 3]>,
     pub mean_decomposition_shear_events: Option<[f64; 3]>,
-    /// Fig. 16 histogram (0.25 bins).
+    /// Fig. 16 histogram (0.25 bins) of the 3D (physical) Mw.
     pub magnitude_histogram: Vec<HistogramBin>,
+    /// The magnitudes a unit-thickness 2D model would give the same events
+    /// ([`super::moment::moment_magnitude_2d`]), for setting beside 2D-PFC studies.
+    pub mw_2d_min: Option<f64>,
+    pub mw_2d_max: Option<f64>,
+    pub mw_2d_mean: Option<f64>,
+    pub magnitude_histogram_2d: Vec<HistogramBin>,
+    /// The same-event rule the events were grouped by.
+    pub same_event_rule: super::config::SameEventRule,
+    /// Source particles measured from later than their event's start, over all source particles.
+    pub late_baseline_fraction: f64,
     /// Fig. 17.
     pub cracks_per_event: Vec<CracksPerEvent>,
     /// b-value (MAXC Mc, ΔM = 0.1), or why there is none.
@@ -339,6 +349,16 @@ pub fn summarise(cat: &AeCatalogue, timing: Option<TimingFractions>) -> AeSummar
     let fin = |f: fn(f64, f64) -> f64, init: f64| {
         (!mags.is_empty()).then(|| mags.iter().copied().fold(init, f))
     };
+    let mags2: Vec<f64> = ev
+        .iter()
+        .map(|e| e.mw_2d)
+        .filter(|m| m.is_finite())
+        .collect();
+    let fin2 = |f: fn(f64, f64) -> f64, init: f64| {
+        (!mags2.is_empty()).then(|| mags2.iter().copied().fold(init, f))
+    };
+    let sources: u32 = ev.iter().map(|e| e.n_source_particles).sum();
+    let late: u32 = ev.iter().map(|e| e.late_baselines).sum();
     AeSummary {
         n_events: ev.len(),
         n_cracks: cat.crack_event.len(),
@@ -357,6 +377,16 @@ pub fn summarise(cat: &AeCatalogue, timing: Option<TimingFractions>) -> AeSummar
         mean_decomposition_tensile_events: mean_decomposition(ev.iter().filter(|e| e.n_shear == 0)),
         mean_decomposition_shear_events: mean_decomposition(ev.iter().filter(|e| e.n_tensile == 0)),
         magnitude_histogram: magnitude_histogram(&mags, FIG16_BIN_WIDTH).unwrap_or_default(),
+        mw_2d_min: fin2(f64::min, f64::INFINITY),
+        mw_2d_max: fin2(f64::max, f64::NEG_INFINITY),
+        mw_2d_mean: (!mags2.is_empty()).then(|| mags2.iter().sum::<f64>() / mags2.len() as f64),
+        magnitude_histogram_2d: magnitude_histogram(&mags2, FIG16_BIN_WIDTH).unwrap_or_default(),
+        same_event_rule: cat.same_event_rule,
+        late_baseline_fraction: if sources > 0 {
+            late as f64 / sources as f64
+        } else {
+            0.0
+        },
         cracks_per_event: cracks_per_event(ev),
         b_value,
         b_value_error,

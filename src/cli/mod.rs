@@ -3,6 +3,7 @@ pub mod bench;
 pub mod calibrate;
 pub mod locate;
 pub mod report;
+pub mod sensitivity;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -37,8 +38,12 @@ enum Command {
     /// the lab's Table 1, the strength envelope fitted both ways, the plots of all pressures.
     Report(report::ReportArgs),
     /// Calibrate the micro-parameters (moduli, bond strengths, c̄/σ̄c, φ̄) against lab cores:
-    /// a design of experiments, then Broyden quasi-Newton steps; resumable; jobs can be emitted.
+    /// a design of experiments, then trust-region Newton steps on a response surface refitted
+    /// through every run; resumable; jobs can be emitted.
     Calibrate(calibrate::CalibrateArgs),
+    /// The sensor sensitivity that makes a run's synthetic hit amplitudes distributed as a lab
+    /// AE system's recorded ones (a picks file with amplitudes): prints the [sensors] line.
+    Sensitivity(sensitivity::SensitivityArgs),
     /// One run of a calibration (the commands `demae calibrate --emit-jobs` writes).
     #[command(hide = true)]
     CalibrateRun(calibrate::CalibrateRunArgs),
@@ -93,6 +98,7 @@ pub fn main() -> i32 {
         Command::Report(a) => report::run(&a),
         Command::Calibrate(a) => calibrate::run(&a),
         Command::CalibrateRun(a) => calibrate::run_job(&a),
+        Command::Sensitivity(a) => sensitivity::run(&a),
     };
     match res {
         Ok(()) => 0,

@@ -191,10 +191,14 @@ pub struct Engine {
     walls: Vec<Wall>,
     wall_state: Vec<ContactState>,
     wall_force: Vec<Vec3>,
+    /// `wall_force` of the step before (for the AE probe: swapped, not copied).
+    wall_force_prev: Vec<Vec3>,
     wall_energy: Vec<ContactEnergy>,
     boundaries: Vec<Box<dyn Boundary>>,
     /// the boundaries' forces on the particles for the next step (zero without boundaries)
     boundary_force: Vec<Vec3>,
+    /// `boundary_force` of the step before (swapped, not copied).
+    boundary_force_prev: Vec<Vec3>,
     pstep: Vec<PStep>,
     ref_pos: Vec<Vec3>,
     ref_rad: Vec<f64>,
@@ -279,9 +283,11 @@ impl Engine {
             // pass can zip over them even with no walls
             wall_state: vec![ContactState::default(); n * nw.max(1)],
             wall_force: vec![Vec3::zeros(); n * nw.max(1)],
+            wall_force_prev: vec![Vec3::zeros(); n * nw.max(1)],
             wall_energy: vec![ContactEnergy::default(); n * nw.max(1)],
             boundaries: Vec::new(),
             boundary_force: vec![Vec3::zeros(); n],
+            boundary_force_prev: vec![Vec3::zeros(); n],
             pstep: vec![PStep::default(); n],
             ref_pos: Vec::new(),
             ref_rad: Vec::new(),
@@ -495,6 +501,41 @@ impl Engine {
         }
     }
 
+    /// Forces on particle `p` from the walls (`Some(index)`) and from the boundaries (`None`,
+    /// their forces summed) in the last step (`previous = false`) or the step before, with a
+    /// contact point on the sphere's surface where the force points in from: `x − r f/|f|`
+    /// (exact for a frictionless contact; a frictional one tilts the force by at most its friction
+    /// angle, moving the point by ≤ r sin φ on the sphere). Zero forces are skipped.
+    /// Calls `f(wall, contact_point, force_on_p)`.
+    pub fn for_each_external(
+        &self,
+        p: usize,
+        previous: bool,
+        mut f: impl FnMut(Option<u32>, Vec3, Vec3),
+    ) {
+        let (wf, bf) = if previous {
+            (&self.wall_force_prev, &self.boundary_force_prev)
+        } else {
+            (&self.wall_force, &self.boundary_force)
+        };
+        let x = self.particles.pos[p];
+        let r = self.particles.radius[p];
+        let point = |force: &Vec3| x - force * (r / force.norm());
+        let nw = self.walls.len();
+        for k in 0..nw {
+            let force = wf[p * nw + k];
+            if force != Vec3::zeros() {
+                f(Some(k as u32), point(&force), force);
+            }
+        }
+        if !self.boundaries.is_empty() {
+            let force = bf[p];
+            if force != Vec3::zeros() {
+                f(None, point(&force), force);
+            }
+        }
+    }
+
     /// Calls `f(i, j)` for every sphere–sphere pair touching in the last step.
     pub fn for_each_contact_pair(&self, mut f: impl FnMut(u32, u32)) {
         for (k, s) in self.con_state.iter().enumerate() {
@@ -695,6 +736,8 @@ impl Engine {
     fn step_inner(&mut self) -> Result<(), EngineError> {
         std::mem::swap(&mut self.bond_out, &mut self.bond_out_prev);
         std::mem::swap(&mut self.con_out, &mut self.con_out_prev);
+        // every slot of wall_force is written by the particle stage
+        std::mem::swap(&mut self.wall_force, &mut self.wall_force_prev);
         let mut times = self.times;
         let mut lap = Lap::start();
         let breaks = self.stage_bonds();
@@ -1013,6 +1056,7 @@ impl Engine {
         if self.boundaries.is_empty() {
             return;
         }
+        std::mem::swap(&mut self.boundary_force, &mut self.boundary_force_prev);
         self.boundary_force
             .par_iter_mut()
             .with_min_len(MIN_LEN)

@@ -9,7 +9,7 @@ use std::path::Path;
 pub const EVENTS_CSV_HEADER: &str =
     "id,start_time_s,end_time_s,peak_time_s,axial_strain_start,x_mm,y_mm,z_mm,\
 n_cracks,n_tensile,n_shear,m0_nm,mw,m_xx_nm,m_yy_nm,m_zz_nm,m_xy_nm,m_xz_nm,m_yz_nm,\
-eig1_nm,eig2_nm,eig3_nm,iso_pct,dc_pct,clvd_pct,truncated";
+eig1_nm,eig2_nm,eig3_nm,iso_pct,dc_pct,clvd_pct,truncated,mw_2d,source_diameter_mm,late_baselines";
 
 /// The `events.csv` text (header [`EVENTS_CSV_HEADER`], one row per event).
 pub fn events_csv(cat: &AeCatalogue) -> String {
@@ -20,7 +20,7 @@ pub fn events_csv(cat: &AeCatalogue) -> String {
         let d = &e.decomposition;
         let _ = writeln!(
             s,
-            "{},{:e},{:e},{:e},{:e},{:.6},{:.6},{:.6},{},{},{},{:e},{:.4},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:.3},{:.3},{}",
+            "{},{:e},{:e},{:e},{:e},{:.6},{:.6},{:.6},{},{},{},{:e},{:.4},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:.3},{:.3},{},{:.4},{:.4},{}",
             e.id,
             e.start_time,
             e.end_time,
@@ -46,7 +46,10 @@ pub fn events_csv(cat: &AeCatalogue) -> String {
             d.iso_pct,
             d.dc_pct,
             d.clvd_pct,
-            e.truncated
+            e.truncated,
+            e.mw_2d,
+            e.source_diameter_m * 1e3,
+            e.late_baselines
         );
     }
     s

@@ -13,8 +13,9 @@ fn register_font() {
     crate::output::fonts();
 }
 
-/// Magnitude histogram (paper Fig. 16): number of events per magnitude bin of `bin_width`
-/// (0.25 in the paper), edges on multiples of the width.
+/// The magnitude histogram (paper Fig. 16's analog): the physical 3D Mw (blue) and, beside it,
+/// the magnitude a unit-thickness 2D model would give the same events (orange,
+/// [`crate::ae::moment::moment_magnitude_2d`]), with the paper's reported range shaded.
 pub fn plot_magnitude_histogram(
     path: &Path,
     events: &[AeEvent],
@@ -22,17 +23,30 @@ pub fn plot_magnitude_histogram(
     title: &str,
 ) -> Result<(), OutputError> {
     register_font();
-    let mags: Vec<f64> = events
-        .iter()
-        .map(|e| e.mw)
-        .filter(|m| m.is_finite())
-        .collect();
-    let bins = magnitude_histogram(&mags, bin_width)?;
-    let (x0, x1) = match (bins.first(), bins.last()) {
-        (Some(a), Some(b)) => (a.lower - bin_width, b.upper + bin_width),
-        _ => (-7.0, -3.0),
+    let finite = |f: fn(&AeEvent) -> f64| -> Vec<f64> {
+        events.iter().map(f).filter(|m| m.is_finite()).collect()
     };
-    let ymax = bins.iter().map(|b| b.count).max().unwrap_or(1).max(1) as f64 * 1.1;
+    let bins = magnitude_histogram(&finite(|e| e.mw), bin_width)?;
+    let bins2 = magnitude_histogram(&finite(|e| e.mw_2d), bin_width)?;
+    let lo = bins
+        .iter()
+        .chain(&bins2)
+        .map(|b| b.lower)
+        .fold(PAPER_MW_RANGE.0, f64::min);
+    let hi = bins
+        .iter()
+        .chain(&bins2)
+        .map(|b| b.upper)
+        .fold(PAPER_MW_RANGE.1, f64::max);
+    let (x0, x1) = (lo - bin_width, hi + bin_width);
+    let ymax = bins
+        .iter()
+        .chain(&bins2)
+        .map(|b| b.count)
+        .max()
+        .unwrap_or(1)
+        .max(1) as f64
+        * 1.15;
     draw_atomic(path, |tmp| {
         let root = BitMapBackend::new(tmp, SIZE).into_drawing_area();
         (|| -> Result<(), Box<dyn std::error::Error + '_>> {
@@ -45,28 +59,60 @@ pub fn plot_magnitude_histogram(
                 .build_cartesian_2d(x0..x1, 0.0..ymax)?;
             chart
                 .configure_mesh()
-                .x_desc("moment magnitude Mw")
+                .x_desc("moment magnitude")
                 .y_desc("events")
                 .y_label_formatter(&|y| format!("{y:.0}"))
                 .draw()?;
-            chart.draw_series(bins.iter().map(|b| {
-                Rectangle::new(
-                    [(b.lower, 0.0), (b.upper, b.count as f64)],
-                    BLUE.mix(0.6).filled(),
-                )
-            }))?;
-            chart.draw_series(bins.iter().map(|b| {
-                Rectangle::new(
-                    [(b.lower, 0.0), (b.upper, b.count as f64)],
-                    BLACK.stroke_width(1),
-                )
-            }))?;
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(PAPER_MW_RANGE.0, 0.0), (PAPER_MW_RANGE.1, ymax)],
+                    BLACK.mix(0.08).filled(),
+                )))?
+                .label("paper (2D PFC), Fig. 16: −6 … −4.5")
+                .legend(|(x, y)| {
+                    Rectangle::new([(x, y - 5), (x + 14, y + 5)], BLACK.mix(0.2).filled())
+                });
+            for (set, colour, label) in [
+                (&bins, BLUE, "3D Mw (physical)"),
+                (
+                    &bins2,
+                    RGBColor(230, 120, 0),
+                    "2D-equivalent Mw (unit thickness)",
+                ),
+            ] {
+                chart
+                    .draw_series(set.iter().map(|b| {
+                        Rectangle::new(
+                            [(b.lower, 0.0), (b.upper, b.count as f64)],
+                            colour.mix(0.5).filled(),
+                        )
+                    }))?
+                    .label(label)
+                    .legend(move |(x, y)| {
+                        Rectangle::new([(x, y - 5), (x + 14, y + 5)], colour.mix(0.5).filled())
+                    });
+                chart.draw_series(set.iter().map(|b| {
+                    Rectangle::new(
+                        [(b.lower, 0.0), (b.upper, b.count as f64)],
+                        BLACK.stroke_width(1),
+                    )
+                }))?;
+            }
+            chart
+                .configure_series_labels()
+                .background_style(WHITE.mix(0.8))
+                .border_style(BLACK)
+                .position(SeriesLabelPosition::UpperLeft)
+                .draw()?;
             root.present()?;
             Ok(())
         })()
         .map_err(|e| e.to_string())
     })
 }
+
+/// The magnitude range the paper reports (Fig. 16, section 3.3): −6 … −4.5.
+pub const PAPER_MW_RANGE: (f64, f64) = (-6.0, -4.5);
 
 /// Number of events against the number of cracks per event (paper Fig. 17), log count axis.
 pub fn plot_cracks_per_event(

@@ -108,6 +108,14 @@ pub fn summary_json(
             "share_located": r.share_located,
             "error_median_mm": r.error_median_m.map(|v| v * 1e3),
             "error_p90_mm": r.error_p90_m.map(|v| v * 1e3),
+            "velocity": if sr.damage_velocity { "crack_density" } else { "constant" },
+            "located_by_magnitude": sr.by_magnitude,
+            "detection_magnitude": sr.detection_mw,
+            "detection_share": crate::run::sensors::DETECTION_SHARE,
+            "error_above_detection_median_mm": sr.error_above_detection_m.map(|v| v.0 * 1e3),
+            "error_above_detection_p90_mm": sr.error_above_detection_m.map(|v| v.1 * 1e3),
+            "full_scale_db": sr.full_scale_db,
+            "clipped_hits": sr.clipped_hits,
         });
     }
     if let Some(m) = &t.mcap {

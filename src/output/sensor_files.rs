@@ -8,19 +8,26 @@ use crate::sensors::{CatalogueReport, Hit, LocatedEvent, ResolutionMap, SensorAr
 use std::fmt::Write as _;
 use std::path::Path;
 
-/// The `hits.csv` text: `event_id,sensor_id,arrival_s,amplitude_db,recorded`.
+/// The `hits.csv` text: `event_id,sensor_id,arrival_s,amplitude_db,recorded,
+/// amplitude_unclipped_db` (the last: before the digitiser's full scale; empty if not known).
 pub fn hits_csv(hits: &[Hit]) -> String {
-    let mut s = String::from("event_id,sensor_id,arrival_s,amplitude_db,recorded\n");
-    for h in hits {
-        let amp = h
-            .amplitude_db
-            .filter(|a| a.is_finite())
+    let mut s =
+        String::from("event_id,sensor_id,arrival_s,amplitude_db,recorded,amplitude_unclipped_db\n");
+    let db = |v: Option<f64>| {
+        v.filter(|a| a.is_finite())
             .map(|a| format!("{a:.3}"))
-            .unwrap_or_default();
+            .unwrap_or_default()
+    };
+    for h in hits {
         let _ = writeln!(
             s,
-            "{},{},{:.12e},{},{}",
-            h.event_id, h.sensor_id, h.arrival_s, amp, h.recorded
+            "{},{},{:.12e},{},{},{}",
+            h.event_id,
+            h.sensor_id,
+            h.arrival_s,
+            db(h.amplitude_db),
+            h.recorded,
+            db(h.unclipped_db)
         );
     }
     s

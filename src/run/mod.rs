@@ -270,6 +270,7 @@ pub fn run_test(
                 density_kg_m3: bulk_density,
             });
             cfg.crack_speed_fraction = a.crack_speed_fraction;
+            cfg.same_event_rule = a.same_event_rule;
             cfg.mw_constant = a.mw_constant;
             Some(AeObserver::new(AeMonitor::new(cfg)?))
         }
@@ -351,7 +352,7 @@ pub fn run_test(
             settings,
             array,
             &a.catalogue,
-            s,
+            &out,
             bulk_density,
         )?),
         _ => None,

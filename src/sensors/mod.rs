@@ -26,6 +26,7 @@ pub mod known;
 pub mod locate;
 pub mod picks;
 pub mod pipeline;
+pub mod sensitivity;
 pub mod stats;
 pub mod travel;
 

@@ -223,6 +223,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
         }
         seen.insert(key, row);
         hits.push(Hit {
+            unclipped_db: None,
             event_id: event,
             sensor_id: sensor.to_string(),
             arrival_s: arrival,

@@ -20,6 +20,61 @@ pub fn median(values: &[f64]) -> Option<f64> {
     quantile(values, 0.5)
 }
 
+/// Located share of the events in one magnitude bin.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct LocatedBin {
+    /// Lower edge of the bin (a multiple of the width).
+    pub mw_from: f64,
+    pub events: usize,
+    pub located: usize,
+    pub share: f64,
+}
+
+/// The located share per magnitude bin of `width` (`(mw, located)` pairs; non-finite
+/// magnitudes are left out), bins in increasing magnitude, empty ones omitted.
+pub fn located_by_magnitude(events: &[(f64, bool)], width: f64) -> Vec<LocatedBin> {
+    let mut bins: Vec<LocatedBin> = Vec::new();
+    let mut v: Vec<(f64, bool)> = events.iter().copied().filter(|e| e.0.is_finite()).collect();
+    v.sort_by(|a, b| a.0.total_cmp(&b.0));
+    for (m, loc) in v {
+        let from = (m / width).floor() * width;
+        match bins.last_mut() {
+            Some(b) if b.mw_from == from => {
+                b.events += 1;
+                b.located += loc as usize;
+            }
+            _ => bins.push(LocatedBin {
+                mw_from: from,
+                events: 1,
+                located: loc as usize,
+                share: 0.0,
+            }),
+        }
+    }
+    for b in &mut bins {
+        b.share = b.located as f64 / b.events as f64;
+    }
+    bins
+}
+
+/// The array's detection magnitude: the smallest magnitude M of an event such that, of all the
+/// events of magnitude ≥ M, at least `share` are located. None if even the largest event alone
+/// is not located (or there are none).
+pub fn detection_magnitude(events: &[(f64, bool)], share: f64) -> Option<f64> {
+    let mut v: Vec<(f64, bool)> = events.iter().copied().filter(|e| e.0.is_finite()).collect();
+    v.sort_by(|a, b| b.0.total_cmp(&a.0));
+    let (mut n, mut located) = (0usize, 0usize);
+    let mut best = None;
+    for (m, loc) in v {
+        n += 1;
+        located += loc as usize;
+        if located as f64 >= share * n as f64 {
+            best = Some(m);
+        }
+    }
+    best
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -33,5 +88,22 @@ mod tests {
         assert!((quantile(&v, 0.9).unwrap() - 9.1).abs() < 1e-12);
         assert_eq!(quantile(&[], 0.5), None);
         assert_eq!(quantile(&[1.0, f64::NAN], 0.5), None);
+    }
+
+    /// Ten events −7.0 … −6.1 by 0.1; the four smallest are not located. Of the events ≥ −6.6
+    /// all six are located; ≥ −6.7: 6 of 7 = 86 %; so at 95 % the detection magnitude is −6.6, at
+    /// 80 % it is −6.7 (6/7 ≥ 0.8; 6/8 < 0.8). Bins of 0.5: [−7, −6.5) holds 5 (1 located),
+    /// [−6.5, −6) holds 5 (all located).
+    #[test]
+    fn detection_magnitude_and_bins_of_a_known_set() {
+        let ev: Vec<(f64, bool)> = (0..10).map(|k| (-7.0 + 0.1 * k as f64, k >= 4)).collect();
+        let d = detection_magnitude(&ev, 0.95).unwrap();
+        assert!((d + 6.6).abs() < 1e-12, "{d}");
+        assert!((detection_magnitude(&ev, 0.8).unwrap() + 6.7).abs() < 1e-12);
+        assert_eq!(detection_magnitude(&[(-6.0, false)], 0.95), None);
+        let b = located_by_magnitude(&ev, 0.5);
+        assert_eq!(b.len(), 2);
+        assert_eq!((b[0].mw_from, b[0].events, b[0].located), (-7.0, 5, 1));
+        assert_eq!((b[1].mw_from, b[1].events, b[1].located), (-6.5, 5, 5));
     }
 }

@@ -1,7 +1,8 @@
 //! Forward model: P-wave velocity, arrival times, amplitudes, record threshold and pick noise.
 //!
 //! Everything here is SI: m, s, Pa, kg/m³, N·m. Amplitudes are in dB ref 1 µV at the sensor, the
-//! convention of commercial AE systems (e.g. MISTRAS "dB_AE", before the preamplifier gain).
+//! convention of commercial AE systems (e.g. MISTRAS "dB_AE", before the preamplifier gain),
+//! from the event's moment tensor ([`PhysicalAmplitude`]).
 
 use super::array::SensorArray;
 use nalgebra::Vector3;
@@ -130,122 +131,180 @@ impl VelocityModel {
 /// Reference voltage of the dB scale: 1 µV at the sensor.
 pub const DB_REF_V: f64 = 1e-6;
 
-/// Amplitude model: a point source whose peak voltage at the sensor falls off as 1/r with
-/// exponential (anelastic) attenuation,
+/// Amplitude model: the far-field P wave of the event's moment tensor at each sensor, as the
+/// sensor and its preamplifier record it. Each part and its source:
 ///
-/// V(r) = K · M0 · exp(−α r) / r,   A_dB = 20 log10( V / 1 µV ),
+/// 1. **Radiation and spreading** (Aki & Richards 2002, *Quantitative Seismology*, eq. 4.29): the
+///    far-field P displacement of a point moment-tensor source in an unbounded homogeneous
+///    isotropic solid is `u(x, t) = γ (γᵀ Ṁ(t − r/vp) γ) / (4π ρ vp³ r)`, γ the unit vector from
+///    source to receiver, r the distance, ρ the density. `γᵀMγ` is the radiation pattern: for a
+///    double couple of fault normal n and slip s, `2 M0 (γ·n)(γ·s)` = M0 sin 2θ cos φ; for a
+///    tensile crack of area A opening by u along n, M = uA(λI + 2μ nnᵀ) and
+///    `γᵀMγ = uA (λ + 2μ (γ·n)²)` (tests: `tests/sensors_amplitude.rs`).
+/// 2. **Source time function**: M(t) = M·S(t), S a raised-cosine ramp from 0 to 1 over the
+///    event's duration τ (the time its cracks take to run across its zone: [`SourceEvent::duration_s`],
+///    so it is tied to the event's size), S(t) = (1 − cos(πt/τ))/2. The peak particle velocity is
+///    then `v = π |γᵀMγ| / (8 ρ vp³ r τ²)` (S̈ peaks at π²/(2τ²)).
+/// 3. **Attenuation**: `exp(−π f r / (Q vp))` at the pulse's dominant frequency f = 1/τ, Q the P
+///    quality factor (scene value; default [`PhysicalAmplitude::DEFAULT_Q`]).
+/// 4. **Sensor orientation**: the sensor measures the motion along its face normal n_s, and a P
+///    wave moves the ground along γ: factor |γ·n_s| (no free-surface amplification, no aperture
+///    effect: an 8 mm Nano30 face is smaller than the ~1 cm wavelength).
+/// 5. **Sensitivity and gain**: V = S·v_n with S in V/(m/s) (a resonant sensor's peak
+///    sensitivity: the pulse's energy is taken to lie in the sensor's band, 125–750 kHz for a
+///    Nano30, where a 1–5 µs pulse puts it); the amplitude in dB ref 1 µV at the sensor
+///    (`dB_AE`, the convention of commercial AE systems: the preamplifier gain is removed), and
+///    clipped at the digitiser's full scale referred to the sensor, `20 log10(V_fs / G / 1 µV)`
+///    (10 V full scale behind a 40 dB preamp: 100 dB).
 ///
-/// r the straight-ray source–sensor distance \[m\] (floored at [`AmplitudeModel::R_MIN_M`]),
-/// M0 the scalar seismic moment \[N·m\], α \[Np/m\] and K \[V·m/(N·m)\] a calibration constant.
-///
-/// What it assumes: far-field body-wave spreading in an unbounded medium (no free-surface or
-/// cylinder reflections, no near field, although r is only a few cm against wavelengths of
-/// ~1–2 cm); an isotropic radiation pattern and an omnidirectional sensor (no focal mechanism, no
-/// incidence angle); a sensor whose peak output is proportional to M0 (no corner-frequency or
-/// sensor-response shaping, so large and small events have the same spectrum). It is a ranking
-/// model for "which sensors record an event", not a physical prediction of volts.
-///
-/// Calibration of K (**our choice**, not from the paper): K = 1e-5 V·m/(N·m) makes an event of
-/// M0 = 1 N·m (magnitude −6.0 by the paper's eq. (11), M = (2/3) lg M0 − 6, the small end of its
-/// Fig. 16) reach exactly 40 dB at r = 100 mm without attenuation, and an M = −4.5 event at 20 mm
-/// about 99 dB, so the paper's DEM magnitude range maps into the 40–100 dB window of a
-/// MISTRAS-type system. For lab comparison K should be fitted to recorded amplitudes.
-///
-/// Attenuation α (**our assumption**): α = π f / (Q vp) with f = 150 kHz (the resonance region of a
-/// PAC Nano30; not checked against its data sheet), Qp = 50 (order of magnitude for dry sandstone
-/// at ultrasonic frequencies, e.g. Toksöz, Johnston & Timur 1979, Geophysics 44, 681–690; value
-/// not checked) and vp ≈ 3100 m/s: α ≈ 3.0 Np/m ≈ 26 dB/m, i.e. ≤ 2.5 dB across the core.
+/// Events without a moment tensor (a known-source map, lab catalogues) radiate with the rms P
+/// radiation of a double couple over the focal sphere, sqrt(4/15) M0 (Aki & Richards, 4.5).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AmplitudeModel {
-    /// Calibration constant K \[V·m/(N·m)\].
-    pub k_v_m_per_nm: f64,
-    /// Attenuation coefficient α \[Np/m\] (1 Np/m = 8.686 dB/m).
-    pub alpha_np_per_m: f64,
+pub struct PhysicalAmplitude {
+    /// Density of the specimen \[kg/m³\] (for a DEM specimen its bulk density).
+    pub density_kg_m3: f64,
+    /// P-wave quality factor Q.
+    pub quality_factor: f64,
+    /// Sensor sensitivity \[dB ref 1 V/(m/s)\].
+    pub sensitivity_db: f64,
+    /// Preamplifier gain \[dB\].
+    pub preamp_gain_db: f64,
+    /// Digitiser full scale \[V\] (after the preamplifier).
+    pub full_scale_v: f64,
 }
 
-impl Default for AmplitudeModel {
+/// The old name of the amplitude model.
+pub type AmplitudeModel = PhysicalAmplitude;
+
+impl Default for PhysicalAmplitude {
     fn default() -> Self {
-        AmplitudeModel {
-            k_v_m_per_nm: Self::DEFAULT_K,
-            alpha_np_per_m: Self::DEFAULT_ALPHA_NP_PER_M,
+        PhysicalAmplitude {
+            density_kg_m3: DEFAULT_DENSITY_KG_M3,
+            quality_factor: Self::DEFAULT_Q,
+            sensitivity_db: Self::DEFAULT_SENSITIVITY_DB,
+            preamp_gain_db: Self::DEFAULT_PREAMP_GAIN_DB,
+            full_scale_v: Self::DEFAULT_FULL_SCALE_V,
         }
     }
 }
 
-impl AmplitudeModel {
-    /// Default K \[V·m/(N·m)\]; see the type's documentation.
-    pub const DEFAULT_K: f64 = 1e-5;
-    /// Default α \[Np/m\]; see the type's documentation.
-    pub const DEFAULT_ALPHA_NP_PER_M: f64 = 3.0;
-    /// Distances below this are treated as this \[m\] (1 mm; a Nano30 face is 8 mm across).
+/// rms of the P radiation pattern of a double couple over the focal sphere, sqrt(4/15).
+pub const RMS_DC_P_RADIATION: f64 = 0.516_397_779_494_322_2;
+
+/// What an amplitude is made of, for one (event, sensor) pair.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct AmplitudeParts {
+    /// γᵀMγ \[N·m\] (signed: positive for a compressional first motion).
+    pub radiation_nm: f64,
+    /// Peak particle velocity along γ at the sensor, after attenuation \[m/s\].
+    pub velocity_m_s: f64,
+    /// |γ·n_s|.
+    pub incidence: f64,
+    /// Amplitude \[dB ref 1 µV at the sensor\], clipped at full scale.
+    pub db: f64,
+    /// Whether it was clipped, and the value before.
+    pub clipped: bool,
+    pub unclipped_db: f64,
+}
+
+impl PhysicalAmplitude {
+    /// Default Q: 50. **Our assumption**: an order of magnitude for dry sandstone at ultrasonic
+    /// frequencies (Toksöz, Johnston & Timur 1979, Geophysics 44, 681–690, give Q of tens for dry
+    /// sandstones; the exact value for this rock is not known).
+    pub const DEFAULT_Q: f64 = 50.0;
+    /// Default sensitivity: 62 dB ref 1 V/(m/s) (≈ 1,260 V/(m/s)): the peak sensitivity of a
+    /// PAC (MISTRAS) Nano30 as we recall its product data sheet (not checked against a copy
+    /// here; set yours, or fit it to lab amplitudes: `demae sensitivity`).
+    pub const DEFAULT_SENSITIVITY_DB: f64 = 62.0;
+    /// Default preamplifier gain: 40 dB (PAC 2/4/6 set to 40 dB, the common setting, and the
+    /// reference of the paper's 40 dB threshold in dB_AE).
+    pub const DEFAULT_PREAMP_GAIN_DB: f64 = 40.0;
+    /// Default digitiser full scale: 10 V (±10 V input of PAC PCI-2 / Micro-II boards), i.e.
+    /// 100 dB_AE behind the 40 dB preamp.
+    pub const DEFAULT_FULL_SCALE_V: f64 = 10.0;
+    /// Distances below this are treated as this \[m\] (1 mm).
     pub const R_MIN_M: f64 = 1e-3;
 
-    /// Amplitude \[dB ref 1 µV\] of an event of moment `m0` \[N·m\] at distance `r_m` \[m\].
-    /// −∞ for m0 ≤ 0.
-    pub fn amplitude_db(&self, m0: f64, r_m: f64) -> f64 {
-        if m0 <= 0.0 {
-            return f64::NEG_INFINITY;
-        }
-        let r = r_m.max(Self::R_MIN_M);
-        20.0 * (self.k_v_m_per_nm * m0 / (r * DB_REF_V)).log10()
-            - 20.0 * std::f64::consts::LOG10_E * self.alpha_np_per_m * r
+    /// The largest amplitude the system records \[dB ref 1 µV at the sensor\].
+    pub fn full_scale_db(&self) -> f64 {
+        20.0 * (self.full_scale_v / DB_REF_V).log10() - self.preamp_gain_db
     }
 
-    /// The distance \[m\] at which an event of moment `m0` falls to `threshold_db`:
-    /// solve K M0 e^(−α r)/r = V_th, i.e. r e^(α r) = q with q = K M0 / V_th, so
-    /// r = W0(α q)/α (Lambert W, principal branch), r = q when α = 0.
-    /// Beyond this distance the sensor does not record the event. (Ignores the R_MIN_M floor:
-    /// the result is meaningful when it exceeds R_MIN_M.)
-    pub fn threshold_distance_m(&self, m0: f64, threshold_db: f64) -> f64 {
-        if m0 <= 0.0 {
-            return 0.0;
-        }
-        let v_th = DB_REF_V * 10f64.powf(threshold_db / 20.0);
-        let q = self.k_v_m_per_nm * m0 / v_th;
-        if self.alpha_np_per_m == 0.0 {
-            q
+    /// The amplitude of `ev` at a sensor at `sensor` with face normal `normal` (unit), for the
+    /// P-wave speed `vp`. An event with zero moment gives −∞ dB.
+    pub fn parts(
+        &self,
+        ev: &SourceEvent,
+        sensor: &Vector3<f64>,
+        normal: &Vector3<f64>,
+        vp: f64,
+    ) -> AmplitudeParts {
+        let d = sensor - ev.position;
+        let r = d.norm().max(Self::R_MIN_M);
+        let g = if d.norm() > 0.0 {
+            d / d.norm()
         } else {
-            lambert_w0(self.alpha_np_per_m * q) / self.alpha_np_per_m
+            *normal
+        };
+        let radiation = match &ev.tensor {
+            Some(m) => (g.transpose() * m * g)[(0, 0)],
+            None => RMS_DC_P_RADIATION * ev.m0,
+        };
+        let tau = ev.duration_s.max(1e-9);
+        let v0 = std::f64::consts::PI * radiation.abs()
+            / (8.0 * self.density_kg_m3 * vp.powi(3) * r * tau * tau);
+        let att = (-std::f64::consts::PI * r / (tau * self.quality_factor * vp)).exp();
+        let v = v0 * att;
+        let incidence = g.dot(normal).abs();
+        let volts = 10f64.powf(self.sensitivity_db / 20.0) * v * incidence;
+        let raw = if volts > 0.0 {
+            20.0 * (volts / DB_REF_V).log10()
+        } else {
+            f64::NEG_INFINITY
+        };
+        let top = self.full_scale_db();
+        AmplitudeParts {
+            radiation_nm: radiation,
+            velocity_m_s: v,
+            incidence,
+            db: raw.min(top),
+            clipped: raw > top,
+            unclipped_db: raw,
         }
     }
 
     fn validate(&self) -> Result<(), TravelError> {
-        let k = self.k_v_m_per_nm;
-        let a = self.alpha_np_per_m;
         check(
-            "k_v_m_per_nm",
-            k,
-            k > 0.0,
-            "calibration constant must be > 0",
+            "density_kg_m3",
+            self.density_kg_m3,
+            self.density_kg_m3 > 0.0,
+            "density must be > 0",
         )?;
-        check("alpha_np_per_m", a, a >= 0.0, "attenuation must be >= 0")
+        check(
+            "quality_factor",
+            self.quality_factor,
+            self.quality_factor > 0.0,
+            "Q must be > 0",
+        )?;
+        check(
+            "sensitivity_db",
+            self.sensitivity_db,
+            true,
+            "must be finite",
+        )?;
+        check(
+            "preamp_gain_db",
+            self.preamp_gain_db,
+            true,
+            "must be finite",
+        )?;
+        check(
+            "full_scale_v",
+            self.full_scale_v,
+            self.full_scale_v > 0.0,
+            "must be > 0",
+        )
     }
-}
-
-/// Lambert W, principal branch, for x ≥ 0 (Halley iteration; converges to machine precision).
-pub fn lambert_w0(x: f64) -> f64 {
-    if x <= 0.0 {
-        return 0.0;
-    }
-    let mut w = if x < 1.0 {
-        x * (1.0 - x)
-    } else {
-        x.ln() - x.ln().ln().max(0.0)
-    };
-    if x < 1.0 && w <= 0.0 {
-        w = x / 2.0;
-    }
-    for _ in 0..100 {
-        let ew = w.exp();
-        let f = w * ew - x;
-        let wp1 = w + 1.0;
-        let dw = f / (ew * wp1 - (w + 2.0) * f / (2.0 * wp1));
-        w -= dw;
-        if dw.abs() <= 1e-15 * (1.0 + w.abs()) {
-            break;
-        }
-    }
-    w
 }
 
 /// Default pick-noise standard deviation \[s\]: 0.2 µs, two samples at 10 MHz. This is the upper
@@ -253,6 +312,10 @@ pub fn lambert_w0(x: f64) -> f64 {
 /// (our reading of the literature, e.g. Kurz et al. 2005, Ultrasonics 43, 538–546, who compare
 /// AIC with manual picks; the exact figure there was not checked).
 pub const DEFAULT_PICK_SIGMA_S: f64 = 0.2e-6;
+
+/// Source duration of an event that does not give one \[s\]: 3.5 µs, that of one crack between
+/// two 1.67 mm spheres in this specimen (zone 3.3 mm at half the shear-wave speed, ~1,900 m/s).
+pub const DEFAULT_SOURCE_DURATION_S: f64 = 3.5e-6;
 
 /// One source in an event catalogue (DEM or otherwise). SI units.
 #[derive(Debug, Clone, PartialEq)]
@@ -267,10 +330,16 @@ pub struct SourceEvent {
     /// Crack density ε = N⟨a³⟩/V at the event's time (for [`VelocityModel::CrackDensity`]); 0 if
     /// unknown.
     pub crack_density: f64,
+    /// The moment tensor \[N·m\] (None: unknown; the amplitude then uses a double couple's
+    /// rms radiation).
+    pub tensor: Option<nalgebra::Matrix3<f64>>,
+    /// Duration of the source \[s\] (the rise of its moment; [`PhysicalAmplitude`]).
+    pub duration_s: f64,
 }
 
 impl SourceEvent {
-    /// An event with zero crack density.
+    /// An event with zero crack density, no tensor and a source duration of
+    /// [`DEFAULT_SOURCE_DURATION_S`].
     pub fn new(id: u64, time_s: f64, position: Vector3<f64>, m0: f64) -> SourceEvent {
         SourceEvent {
             id,
@@ -278,6 +347,8 @@ impl SourceEvent {
             position,
             m0,
             crack_density: 0.0,
+            tensor: None,
+            duration_s: DEFAULT_SOURCE_DURATION_S,
         }
     }
 
@@ -299,6 +370,14 @@ impl SourceEvent {
         if !self.crack_density.is_finite() {
             return Err(bad("crack_density", self.crack_density.to_string()));
         }
+        if !(self.duration_s.is_finite() && self.duration_s > 0.0) {
+            return Err(bad("duration_s", self.duration_s.to_string()));
+        }
+        if let Some(m) = &self.tensor {
+            if m.iter().any(|v| !v.is_finite()) {
+                return Err(bad("tensor", format!("{:?}", m.as_slice())));
+            }
+        }
         Ok(())
     }
 }
@@ -310,8 +389,10 @@ pub struct Hit {
     pub sensor_id: String,
     /// Picked arrival time \[s\] (with pick noise for synthetic hits).
     pub arrival_s: f64,
-    /// Peak amplitude \[dB ref 1 µV\], if known.
+    /// Peak amplitude \[dB ref 1 µV\], if known (as recorded: clipped at full scale).
     pub amplitude_db: Option<f64>,
+    /// The amplitude before clipping (synthetic hits only).
+    pub unclipped_db: Option<f64>,
     /// Whether the sensor recorded it (amplitude ≥ threshold). Picks from a file are recorded.
     pub recorded: bool,
 }
@@ -387,8 +468,10 @@ pub fn synthesize_hits(
             } else {
                 0.0
             };
-            let amp = cfg.amplitude.amplitude_db(ev.m0, r);
+            let parts = cfg.amplitude.parts(ev, &s.position, &s.normal, vp);
+            let amp = parts.db;
             hits.push(Hit {
+                unclipped_db: Some(parts.unclipped_db),
                 event_id: ev.id,
                 sensor_id: s.id.clone(),
                 arrival_s: ev.time_s + r / vp + noise,
