@@ -84,6 +84,50 @@ fn unconfined_test_writes_its_outputs() {
     assert!(csv.lines().count() > 20);
     let cracks = std::fs::read_to_string(out.join("cracks.csv")).unwrap();
     assert!(cracks.starts_with("id,time_s,step,axial_strain,x_mm"));
+
+    // `demae sensitivity`: lab picks that are this run's hits 10 dB weaker (thresholded at the
+    // array's 40 dB and clipped at 100 dB as the lab system would) give back the scene's 62 dB
+    // less 10 (the fit's 0.05 dB grid holds −10 exactly up to float sums: printed to 0.01)
+    let hits = std::fs::read_to_string(out.join("hits.csv")).unwrap();
+    let mut lab = String::from("event_id,sensor_id,arrival_s,amplitude_db\n");
+    for line in hits.lines().skip(1) {
+        let f: Vec<&str> = line.split(',').collect();
+        if let Ok(a) = f[5].parse::<f64>() {
+            if a - 10.0 >= 40.0 {
+                lab.push_str(&format!(
+                    "{},{},{},{}\n",
+                    f[0],
+                    f[1],
+                    f[2],
+                    (a - 10.0).min(100.0)
+                ));
+            }
+        }
+    }
+    assert!(lab.lines().count() > 20, "{lab}");
+    std::fs::write(d.join("lab.csv"), lab).unwrap();
+    let o = demae()
+        .arg("sensitivity")
+        .arg(&out)
+        .arg("--lab-picks")
+        .arg(d.join("lab.csv"))
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        text.contains("sensitivity_db_ref_v_per_m_s = 52.00"),
+        "{text}"
+    );
+    let o = demae()
+        .arg("sensitivity")
+        .arg(d.join("no-such-run"))
+        .arg("--lab-picks")
+        .arg(d.join("lab.csv"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no-such-run"));
     let _ = std::fs::remove_dir_all(&d);
 }
 
