@@ -19,7 +19,7 @@ pub struct CalibrateArgs {
     /// Resolution scale of every run (multiplies R_min; 2 = ~8× fewer spheres).
     #[arg(long, default_value_t = 2.0)]
     pub resolution: f64,
-    /// Newton (Broyden) steps after the design of experiments.
+    /// Newton steps (trust region, on the refitted response surface) after the design of experiments.
     #[arg(long, default_value_t = 4)]
     pub max_iterations: usize,
     /// Runs at the same time (each with one thread when more than one).

@@ -62,6 +62,13 @@ pub struct AeFigures {
     pub mw_max: Option<f64>,
     #[serde(default)]
     pub magnitude_histogram: Vec<MagnitudeBin>,
+    /// The 2D-equivalent magnitudes (absent in runs of earlier versions).
+    #[serde(default)]
+    pub mw_2d_min: Option<f64>,
+    #[serde(default)]
+    pub mw_2d_max: Option<f64>,
+    #[serde(default)]
+    pub magnitude_histogram_2d: Vec<MagnitudeBin>,
     #[serde(default)]
     pub cracks_per_event: Vec<EventSize>,
     pub timing: Option<Timing>,
@@ -71,6 +78,16 @@ impl AeFigures {
     /// The most populated magnitude bin.
     pub fn mode_bin(&self) -> Option<&MagnitudeBin> {
         self.magnitude_histogram.iter().max_by_key(|b| b.count)
+    }
+
+    /// The histogram set beside the paper's (2D) magnitudes: the 2D-equivalent one if the run
+    /// has it, else the 3D one.
+    pub fn paper_comparable_histogram(&self) -> &[MagnitudeBin] {
+        if self.magnitude_histogram_2d.is_empty() {
+            &self.magnitude_histogram
+        } else {
+            &self.magnitude_histogram_2d
+        }
     }
 }
 
@@ -538,13 +555,20 @@ fn figures_section(run: &RunReport, plots: &[Plot], doc: &mut Vec<Block>) {
     fig("report_cracks.png", cr);
     let mut mw = per_test(&|t| {
         let a = t.ae.as_ref()?;
+        let mode2 = a
+            .magnitude_histogram_2d
+            .iter()
+            .max_by_key(|b| b.count)
+            .map_or("—".into(), |b| format!("{:.2}…{:.2}", b.lower, b.upper));
         Some(format!(
-            "{} events, Mw {}…{}, mode bin {}",
+            "{} events, Mw (3D) {}…{}, mode bin {}; 2D-equivalent Mw {}…{}, mode bin {mode2}",
             a.n_events,
             opt(a.mw_min, 2),
             opt(a.mw_max, 2),
             a.mode_bin()
-                .map_or("—".into(), |b| format!("{:.2}…{:.2}", b.lower, b.upper))
+                .map_or("—".into(), |b| format!("{:.2}…{:.2}", b.lower, b.upper)),
+            opt(a.mw_2d_min, 2),
+            opt(a.mw_2d_max, 2),
         ))
     });
     mw.push(PAPER_MW.into());
@@ -988,7 +1012,7 @@ fn magnitudes_plot(path: &Path, run: &RunReport) -> anyhow::Result<()> {
         .tests
         .iter()
         .filter_map(|t| t.ae.as_ref())
-        .flat_map(|a| a.magnitude_histogram.iter());
+        .flat_map(|a| a.paper_comparable_histogram().iter());
     let (lo, hi) = bins.fold((-6.25f64, -4.25f64), |(l, h), b| {
         (l.min(b.lower), h.max(b.upper))
     });
@@ -997,12 +1021,16 @@ fn magnitudes_plot(path: &Path, run: &RunReport) -> anyhow::Result<()> {
         .tests
         .iter()
         .filter_map(|t| t.ae.as_ref())
-        .flat_map(|a| a.magnitude_histogram.iter().map(move |b| share(a, b)))
+        .flat_map(|a| {
+            a.paper_comparable_histogram()
+                .iter()
+                .map(move |b| share(a, b))
+        })
         .fold(1.0, f64::max)
         * 1.15;
     let mut c = ChartBuilder::on(&root)
         .caption(
-            "events per 0.25 Mw bin (grey: the paper's range and mode)",
+            "events per 0.25 bin of the 2D-equivalent Mw (grey: the paper's range and mode)",
             ("sans-serif", 18),
         )
         .margin(12)
@@ -1010,7 +1038,7 @@ fn magnitudes_plot(path: &Path, run: &RunReport) -> anyhow::Result<()> {
         .y_label_area_size(60)
         .build_cartesian_2d((lo - 0.25)..(hi + 0.25), 0.0..ymax)?;
     c.configure_mesh()
-        .x_desc("moment magnitude Mw")
+        .x_desc("2D-equivalent moment magnitude (unit thickness; events.csv mw_2d)")
         .y_desc("share of the events [%]")
         .draw()?;
     c.draw_series([
@@ -1027,7 +1055,7 @@ fn magnitudes_plot(path: &Path, run: &RunReport) -> anyhow::Result<()> {
         let Some(a) = &t.ae else { continue };
         let col = color(k);
         let pts: Vec<(f64, f64)> = a
-            .magnitude_histogram
+            .paper_comparable_histogram()
             .iter()
             .map(|b| ((b.lower + b.upper) / 2.0, share(a, b)))
             .collect();

@@ -241,8 +241,8 @@ pub fn write_table(
     tests: &[TestResults],
     lab: Option<&LabResults>,
 ) -> Result<String, OutputError> {
-    let mut csv = String::from("sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct\n");
-    let mut md = String::from("| σ3 (MPa) | q_peak (MPa) | E (GPa) | ν | cracks T/S | paper q_peak | paper E | paper ν | AE events | single-crack % | largest | Mw range | Mw mode | before ½ peak % | by peak % | after peak % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
+    let mut csv = String::from("sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,mw_2d_min,mw_2d_max,mw_2d_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct\n");
+    let mut md = String::from("| σ3 (MPa) | q_peak (MPa) | E (GPa) | ν | cracks T/S | paper q_peak | paper E | paper ν | AE events | single-crack % | largest | Mw range | Mw mode | 2D-equiv. Mw range | 2D-equiv. mode | before ½ peak % | by peak % | after peak % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for t in tests {
         let r = &t.output.summary;
         let paper = lab.and_then(|l| l.means_at(t.confining));
@@ -254,15 +254,21 @@ pub fn write_table(
             )
         });
         let f = |v: Option<f64>, d: usize| v.map_or(String::new(), |x| format!("{x:.d$}"));
-        let (n, single, largest, mwmin, mwmax, mode, before, by, after) = match &t.ae {
+        let mode_of = |h: &[crate::ae::stats::HistogramBin]| {
+            h.iter()
+                .max_by_key(|b| b.count)
+                .map(|b| format!("{:.2}..{:.2}", b.lower, b.upper))
+                .unwrap_or_default()
+        };
+        let (n, single, largest, mwmin, mwmax, mode, m2, before, by, after) = match &t.ae {
             Some(ae) => {
                 let a = &ae.summary;
-                let mode = a
-                    .magnitude_histogram
-                    .iter()
-                    .max_by_key(|b| b.count)
-                    .map(|b| format!("{:.2}..{:.2}", b.lower, b.upper))
-                    .unwrap_or_default();
+                let mode = mode_of(&a.magnitude_histogram);
+                let m2 = [
+                    f(a.mw_2d_min, 2),
+                    f(a.mw_2d_max, 2),
+                    mode_of(&a.magnitude_histogram_2d),
+                ];
                 let tm = a.timing.as_ref();
                 (
                     a.n_events.to_string(),
@@ -271,6 +277,7 @@ pub fn write_table(
                     f(a.mw_min, 2),
                     f(a.mw_max, 2),
                     mode,
+                    m2,
                     f(tm.map(|t| t.before_half_peak * 100.0), 1),
                     f(tm.map(|t| t.by_peak * 100.0), 1),
                     f(tm.map(|t| t.after_peak * 100.0), 1),
@@ -279,15 +286,15 @@ pub fn write_table(
             None => Default::default(),
         };
         csv.push_str(&format!(
-            "{},{:.3},{:.3},{:.4},{},{},{pq},{pe},{pn},{n},{single},{largest},{mwmin},{mwmax},{mode},{before},{by},{after}\n",
-            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks
+            "{},{:.3},{:.3},{:.4},{},{},{pq},{pe},{pn},{n},{single},{largest},{mwmin},{mwmax},{mode},{},{},{},{before},{by},{after}\n",
+            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks, m2[0], m2[1], m2[2]
         ));
         md.push_str(&format!(
-            "| {} | {:.2} | {:.2} | {:.3} | {}/{} | {pq} | {pe} | {pn} | {n} | {single} | {largest} | {mwmin}..{mwmax} | {mode} | {before} | {by} | {after} |\n",
-            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks
+            "| {} | {:.2} | {:.2} | {:.3} | {}/{} | {pq} | {pe} | {pn} | {n} | {single} | {largest} | {mwmin}..{mwmax} | {mode} | {}..{} | {} | {before} | {by} | {after} |\n",
+            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks, m2[0], m2[1], m2[2]
         ));
     }
-    md.push_str("\nPaper (2D PFC DEM-AE): tensile cracks 2–2.5× shear; >85–90 % single-crack events; largest event 8 (0.5 MPa) to 15 (6 MPa) cracks; Mw mostly −6.0..−4.5, mode −5.25..−5.0; ~0 % before ½ peak, 20–35 % by the peak, 70–80 % after.\n");
+    md.push_str("\nPaper (2D PFC DEM-AE): tensile cracks 2–2.5× shear; >85–90 % single-crack events; largest event 8 (0.5 MPa) to 15 (6 MPa) cracks; Mw mostly −6.0..−4.5, mode −5.25..−5.0 (2D magnitudes: compare the 2D-equivalent columns); ~0 % before ½ peak, 20–35 % by the peak, 70–80 % after.\n");
     put(out, "table.csv", csv.as_bytes())?;
     put(out, "table.md", md.as_bytes())?;
     Ok(md)
