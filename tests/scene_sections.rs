@@ -170,6 +170,26 @@ fn a_run_builds_only_the_observers_its_scene_names() {
     let r = run_triaxial(&scene, &opts).unwrap();
     let t0 = &r.tests[0];
     assert!(t0.ae.is_some() && t0.sensors.is_none() && t0.mcap.is_none());
+    // the size guard's estimate against the pack it made: the packs' porosity is 0.38–0.41
+    // (the wall skin weighs more in a small cylinder), so the estimate at a solid fraction of
+    // 0.62 is within 10 % of the count
+    let n = r.specimen.particles.len() as f64;
+    let est = demae::run::estimated_spheres(&scene);
+    assert!(
+        (est / n - 1.0).abs() < 0.10,
+        "estimate {est} vs {n} spheres"
+    );
+    // and a scene far beyond the limit is refused before packing, with the estimate and the limit
+    let mut huge = scene.clone();
+    huge.rmin = 1e-5;
+    let e = run_triaxial(&huge, &opts)
+        .err()
+        .expect("refused")
+        .to_string();
+    assert!(
+        e.contains("--max-spheres") && e.contains("2000000") && e.contains("e"),
+        "{e}"
+    );
     assert!(r.table_md.is_none());
     scene.ae = None;
     let r2 = run_triaxial(&scene, &opts).unwrap();

@@ -34,6 +34,9 @@ pub struct TriaxialArgs {
     /// Folder of cached packs.
     #[arg(long, default_value = "cache")]
     pub cache: PathBuf,
+    /// Refuse a scene whose estimated sphere count exceeds this, before packing.
+    #[arg(long, default_value_t = demae::run::DEFAULT_MAX_SPHERES)]
+    pub max_spheres: usize,
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
@@ -108,6 +111,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
         cache: Some(a.cache.clone()),
         out: Some(a.out.clone()),
         on_event: Some(Arc::new(on_event)),
+        max_spheres: Some(a.max_spheres),
     };
     let results = run_triaxial(&scene, &opts)?;
     if let Some(md) = &results.table_md {

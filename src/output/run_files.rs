@@ -74,6 +74,34 @@ pub fn write_test(
     Ok(())
 }
 
+/// What a test that went wrong leaves: its records and cracks (for diagnosis) and `failed.json`
+/// (the reason and the figures as they came out), and no `summary.json`, so that nothing
+/// reading the folder takes it for a result.
+pub fn write_failed_test(
+    dir: &Path,
+    scene: &Scene,
+    pack: &PackReport,
+    t: &TestResults,
+    reason: &str,
+) -> Result<(), OutputError> {
+    let out = &t.output;
+    put(
+        dir,
+        "stress_strain.csv",
+        stress_strain_csv(&out.records).as_bytes(),
+    )?;
+    put(dir, "cracks.csv", cracks_csv(&out.cracks, None).as_bytes())?;
+    let mut v = summary_json(scene, pack, t)?;
+    v["failed"] = json!(reason);
+    let text = serde_json::to_string_pretty(&v).map_err(|e| OutputError::Encode {
+        what: "failed.json",
+        message: e.to_string(),
+    })?;
+    put(dir, "failed.json", text.as_bytes())?;
+    let _ = std::fs::remove_file(dir.join("summary.json"));
+    Ok(())
+}
+
 /// `summary.json`: the scene, the seed, the pack, the test's figures, and one object per
 /// observer that ran (`ae`, `sensors`, `mcap`).
 pub fn summary_json(

@@ -26,6 +26,7 @@ use crate::engine::membrane::{Membrane, MembraneSpec};
 use crate::engine::{Bond, EngineError, Particles};
 use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph};
 use crate::procedure::triaxial::TestOutput;
+use crate::procedure::triaxial::TestSummary;
 use crate::scene::Scene;
 use crate::specimen::{bonding::install_bonds, cache::cached_pack, pack::PackReport};
 use crate::units::Stress;
@@ -49,6 +50,26 @@ pub struct RunOptions {
     pub out: Option<PathBuf>,
     /// Called with progress and milestones (the CLI's progress bar and messages).
     pub on_event: Option<EventSink>,
+    /// Refuse a scene whose estimated sphere count exceeds this (None: [`DEFAULT_MAX_SPHERES`]).
+    pub max_spheres: Option<usize>,
+}
+
+/// The default size guard: 2,000,000 spheres (the engine's flat arrays, neighbour and bond
+/// lists take of the order of 1–2 kB per sphere: a few GB, the size of a workstation).
+pub const DEFAULT_MAX_SPHERES: usize = 2_000_000;
+
+/// The number of spheres a scene's pack will hold, estimated before packing: the cylinder's
+/// volume at a solid fraction of 0.62 (the packs' porosity is 0.38–0.39) over the mean sphere
+/// volume of radii uniform on [R_min, R_max], ⟨r³⟩ = (R_max⁴ − R_min⁴)/(4 (R_max − R_min)).
+pub fn estimated_spheres(scene: &Scene) -> f64 {
+    let (a, b) = (scene.rmin, scene.rmin * scene.ratio);
+    let r3 = if b > a {
+        (b.powi(4) - a.powi(4)) / (4.0 * (b - a))
+    } else {
+        a.powi(3)
+    };
+    let v = std::f64::consts::PI * scene.radius * scene.radius * scene.height;
+    0.62 * v / (4.0 / 3.0 * std::f64::consts::PI * r3)
 }
 
 /// What a run reports as it goes.
@@ -90,6 +111,12 @@ pub enum RunError {
         "the scene asks for an MCAP file ([output] mcap = true) but the run has no output folder"
     )]
     McapWithoutFolder,
+    #[error("the test at σ3 = {sigma3_mpa} MPa went wrong: {reason}{}", match dir { Some(d) => format!(" (its records are kept in {} with failed.json; no summary.json)", d.display()), None => String::new() })]
+    TestFailed {
+        sigma3_mpa: f64,
+        reason: String,
+        dir: Option<PathBuf>,
+    },
     #[error("cannot create run folder {path}: {source}")]
     Folder {
         path: PathBuf,
@@ -156,6 +183,16 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
             })?;
         }
         let t = run_test(scene, &specimen, s3, opts, dir.as_deref())?;
+        if let Err(reason) = integrity(scene, &t.output.summary) {
+            if let Some(d) = &dir {
+                crate::output::run_files::write_failed_test(d, scene, &specimen.pack, &t, &reason)?;
+            }
+            return Err(RunError::TestFailed {
+                sigma3_mpa: s3.mpa(),
+                reason,
+                dir,
+            });
+        }
         if let Some(d) = &dir {
             crate::output::run_files::write_test(d, scene, &specimen.pack, &t)?;
         }
@@ -186,6 +223,48 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
     })
 }
 
+/// Whether a finished test is a result: its consolidation converged, the specimen kept its
+/// shape (the consolidated envelope within 1.5× the specimen's radius and height, a positive
+/// volume), it reached a peak and its modulus could be fitted. Otherwise why not, in words.
+pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
+    if !s.consolidation_converged {
+        return Err(format!(
+            "the consolidation did not converge in {} steps (the servo never held the confining stress within its tolerance: [servo]); a pressure this high may break the bonds before loading",
+            s.steps_consolidation
+        ));
+    }
+    let v0 = std::f64::consts::PI * scene.radius * scene.radius * scene.height;
+    let kept = (s.consolidated_volume_m3 > 0.0 && s.consolidated_volume_m3 < 3.0 * v0)
+        && (s.consolidated_surface_radius_m.is_finite()
+            && s.consolidated_surface_radius_m < 1.5 * scene.radius)
+        && (s.consolidated_height_m > 0.0 && s.consolidated_height_m < 1.5 * scene.height);
+    if !kept {
+        return Err(format!(
+            "the specimen lost its integrity: after consolidation its envelope has radius {:.2} mm, height {:.2} mm and volume {:.3e} m³ (the specimen: {:.2} mm, {:.2} mm, {:.3e} m³)",
+            s.consolidated_surface_radius_m * 1e3,
+            s.consolidated_height_m * 1e3,
+            s.consolidated_volume_m3,
+            scene.radius * 1e3,
+            scene.height * 1e3,
+            v0
+        ));
+    }
+    if !(s.peak_deviatoric_mpa > 0.0 && s.peak_deviatoric_mpa.is_finite()) {
+        return Err(format!(
+            "no peak: the deviatoric stress never rose above {} MPa",
+            s.peak_deviatoric_mpa
+        ));
+    }
+    if !s.young_modulus_gpa.is_finite() {
+        return Err(format!(
+            "E could not be fitted (too few records between {:.0} % and {:.0} % of the peak; [test] modulus_window, [output] record_every)",
+            scene.modulus_window[0] * 100.0,
+            scene.modulus_window[1] * 100.0
+        ));
+    }
+    Ok(())
+}
+
 fn emit(opts: &RunOptions, ev: &RunEvent) {
     if let Some(f) = &opts.on_event {
         f(ev);
@@ -195,6 +274,18 @@ fn emit(opts: &RunOptions, ev: &RunEvent) {
 /// The scene's pack (from the cache when it has it) and its parallel bonds.
 pub fn build_specimen(scene: &Scene, opts: &RunOptions) -> Result<Specimen, RunError> {
     let t0 = std::time::Instant::now();
+    let limit = opts.max_spheres.unwrap_or(DEFAULT_MAX_SPHERES);
+    let n = estimated_spheres(scene);
+    // NaN (a degenerate scene) is refused too
+    if n.is_nan() || n > limit as f64 {
+        return Err(RunError::Specimen(format!(
+            "the scene would make about {n:.3e} spheres (cylinder {:.1} × {:.1} mm, radii {:.4}–{:.4} mm), more than the limit of {limit} (--max-spheres)",
+            2e3 * scene.radius,
+            1e3 * scene.height,
+            1e3 * scene.rmin,
+            1e3 * scene.rmin * scene.ratio
+        )));
+    }
     let spec = scene.pack_spec();
     let (mut particles, mut pack, cached) = match &opts.cache {
         Some(dir) => cached_pack(&spec, dir, opts.threads),
