@@ -123,6 +123,20 @@ pub fn summary_json(
     if let Some(ae) = &t.ae {
         summary["ae"] = serde_json::to_value(&ae.summary).map_err(enc)?;
         summary["ae"]["wall_time_fraction"] = json!(ae.wall_time_fraction);
+        // the shear-wave speed this run's own E, ν and bulk density give, beside the one the
+        // event durations used (the scene's [ae] constants): a large difference means the scene's
+        // constants are not this specimen's
+        let (e, nu, rho) = (
+            s.young_modulus_gpa * 1e9,
+            s.poisson_ratio,
+            pack.bulk_density_kg_m3,
+        );
+        if e > 0.0 && nu > -1.0 && nu < 0.5 && rho > 0.0 {
+            let vs = (e / (2.0 * (1.0 + nu)) / rho).sqrt();
+            summary["ae"]["shear_wave_speed_from_this_run"] = json!(vs);
+            summary["ae"]["shear_wave_speed_used_over_this_run"] =
+                json!(ae.summary.shear_wave_speed / vs);
+        }
     }
     if let Some(sr) = &t.sensors {
         let r = &sr.report;

@@ -7,8 +7,10 @@
 //!   validated against the specimen ([`Specimen`]).
 //! * [`travel`]: forward model. Arrival t = t0 + r/vp (straight rays, one velocity;
 //!   [`vp_from_elastic`] from E, ν, ρ; optional crack-density velocity drop); amplitude in dB ref
-//!   1 µV from M0, 1/r spreading and attenuation ([`AmplitudeModel`]); record threshold; Gaussian
-//!   pick noise from a seed.
+//!   1 µV at the sensor from the far-field P wave of the event's moment tensor, its duration,
+//!   spreading, Q, the sensor's orientation, sensitivity and full scale
+//!   ([`travel::PhysicalAmplitude`]); record threshold; Gaussian pick noise from a seed.
+//! * [`sensitivity`]: the sensitivity that makes synthetic amplitudes distributed as a lab's.
 //! * [`locate`]: Geiger's method with Levenberg–Marquardt damping from a grid-search start; status,
 //!   RMS residual, covariance and the 95 % error ellipsoid.
 //! * [`picks`]: picks CSV in (`event_id,sensor_id,arrival_s,amplitude_db`; `event_id` a

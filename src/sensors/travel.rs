@@ -401,7 +401,7 @@ pub struct Hit {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SynthConfig {
     pub velocity: VelocityModel,
-    pub amplitude: AmplitudeModel,
+    pub amplitude: PhysicalAmplitude,
     /// Standard deviation of the Gaussian pick noise \[s\] (0: exact arrivals).
     pub pick_sigma_s: f64,
     /// Seed of the noise generator (Xoshiro256PlusPlus).
@@ -414,7 +414,7 @@ impl Default for SynthConfig {
             velocity: VelocityModel::Constant {
                 vp_m_s: default_vp(),
             },
-            amplitude: AmplitudeModel::default(),
+            amplitude: PhysicalAmplitude::default(),
             pick_sigma_s: DEFAULT_PICK_SIGMA_S,
             seed: 1,
         }
@@ -441,7 +441,7 @@ pub fn arrival_time(t0: f64, source: &Vector3<f64>, sensor: &Vector3<f64>, vp: f
 /// For each (event, sensor): r = |sensor − source|, vp from the velocity model at the event's
 /// crack density, arrival = t0 + r/vp + n with n ~ N(0, σ²) (one draw per pair, in this order,
 /// from Xoshiro256PlusPlus seeded with `cfg.seed`, so the result is deterministic and does not
-/// depend on which hits are recorded), amplitude from [`AmplitudeModel::amplitude_db`], and
+/// depend on which hits are recorded), amplitude from [`PhysicalAmplitude::parts`] (its clipped `db`), and
 /// recorded = amplitude ≥ the sensor's threshold.
 pub fn synthesize_hits(
     events: &[SourceEvent],
