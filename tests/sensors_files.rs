@@ -3,7 +3,8 @@
 use demae::output::sensor_files::hits_csv;
 use demae::sensors::picks::{parse_picks, parse_points_mm};
 use demae::sensors::{
-    synthesize_hits, AmplitudeModel, SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
+    synthesize_hits, PhysicalAmplitude, SensorArray, SourceEvent, Specimen, SynthConfig,
+    VelocityModel,
 };
 use nalgebra::Vector3;
 use std::path::PathBuf;
@@ -306,7 +307,7 @@ fn locate_command_writes_located_csv() {
     ];
     let cfg = SynthConfig {
         velocity: VelocityModel::Constant { vp_m_s: 3100.0 },
-        amplitude: AmplitudeModel::default(),
+        amplitude: PhysicalAmplitude::default(),
         pick_sigma_s: 0.0,
         seed: 1,
     };

@@ -58,6 +58,11 @@ pub struct RunOptions {
 /// lists take of the order of 1–2 kB per sphere: a few GB, the size of a workstation).
 pub const DEFAULT_MAX_SPHERES: usize = 2_000_000;
 
+/// The volume of the scene's cylinder \[m³\].
+fn cylinder_volume(scene: &Scene) -> f64 {
+    std::f64::consts::PI * scene.radius * scene.radius * scene.height
+}
+
 /// The number of spheres a scene's pack will hold, estimated before packing: the cylinder's
 /// volume at a solid fraction of 0.62 (the packs' porosity is 0.38–0.39) over the mean sphere
 /// volume of radii uniform on [R_min, R_max], ⟨r³⟩ = (R_max⁴ − R_min⁴)/(4 (R_max − R_min)).
@@ -68,8 +73,7 @@ pub fn estimated_spheres(scene: &Scene) -> f64 {
     } else {
         a.powi(3)
     };
-    let v = std::f64::consts::PI * scene.radius * scene.radius * scene.height;
-    0.62 * v / (4.0 / 3.0 * std::f64::consts::PI * r3)
+    0.62 * cylinder_volume(scene) / (4.0 / 3.0 * std::f64::consts::PI * r3)
 }
 
 /// What a run reports as it goes.
@@ -233,7 +237,7 @@ pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
             s.steps_consolidation
         ));
     }
-    let v0 = std::f64::consts::PI * scene.radius * scene.radius * scene.height;
+    let v0 = cylinder_volume(scene);
     let kept = (s.consolidated_volume_m3 > 0.0 && s.consolidated_volume_m3 < 3.0 * v0)
         && (s.consolidated_surface_radius_m.is_finite()
             && s.consolidated_surface_radius_m < 1.5 * scene.radius)

@@ -40,6 +40,6 @@ pub use locate::{
 pub use picks::{parse_picks, CsvError, LocatedEvent};
 pub use pipeline::{process_catalogue, CatalogueReport, LocationVelocity, PipelineError};
 pub use travel::{
-    arrival_time, synthesize_hits, vp_from_elastic, AmplitudeModel, Hit, SourceEvent, SynthConfig,
-    TravelError, VelocityModel,
+    arrival_time, synthesize_hits, vp_from_elastic, Hit, PhysicalAmplitude, SourceEvent,
+    SynthConfig, TravelError, VelocityModel,
 };

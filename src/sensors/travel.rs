@@ -173,9 +173,6 @@ pub struct PhysicalAmplitude {
     pub full_scale_v: f64,
 }
 
-/// The old name of the amplitude model.
-pub type AmplitudeModel = PhysicalAmplitude;
-
 impl Default for PhysicalAmplitude {
     fn default() -> Self {
         PhysicalAmplitude {
