@@ -274,6 +274,15 @@ pub struct SensorsSection {
     pub preamp_gain_db: f64,
     #[serde(default = "amp_full_scale")]
     pub full_scale_v: f64,
+    /// The locator's poorly-constrained limit on the largest 95 % semi-axis, mm.
+    #[serde(default = "max_semi_axis")]
+    pub max_semi_axis_mm: f64,
+    /// The locator's blunder guard, µs (0: none; synthetic picks have no gross errors).
+    #[serde(default)]
+    pub blunder_guard_us: f64,
+}
+fn max_semi_axis() -> f64 {
+    3.0
 }
 fn pick_sigma() -> f64 {
     crate::sensors::travel::DEFAULT_PICK_SIGMA_S * 1e6
@@ -388,6 +397,10 @@ pub struct SensorSettings {
     pub sensitivity_db: f64,
     pub preamp_gain_db: f64,
     pub full_scale_v: f64,
+    /// The locator's limit on the largest 95 % semi-axis \[m\].
+    pub max_semi_axis: f64,
+    /// The locator's blunder guard \[s\] (0: none).
+    pub blunder_guard: f64,
 }
 
 /// What a run writes besides its CSV files and summary (the scene's `[output]`).
@@ -964,6 +977,8 @@ fn sensor_settings(
         sensitivity_db: finite(path, "sensors.sensitivity_db_ref_v_per_m_s", sn.sensitivity_db_ref_v_per_m_s)?,
         preamp_gain_db: finite(path, "sensors.preamp_gain_db", sn.preamp_gain_db)?,
         full_scale_v: positive(path, "sensors.full_scale_v", sn.full_scale_v)?,
+        max_semi_axis: positive(path, "sensors.max_semi_axis_mm", sn.max_semi_axis_mm)? * 1e-3,
+        blunder_guard: nonneg("sensors.blunder_guard_us", sn.blunder_guard_us)? * 1e-6,
     })
 }
 

@@ -5,8 +5,8 @@
 
 use demae::sensors::travel::{PhysicalAmplitude, RMS_DC_P_RADIATION};
 use demae::sensors::{
-    synthesize_hits, LocateConfig, LocateStatus, Locator, SensorArray, SourceEvent, Specimen,
-    SynthConfig, VelocityModel,
+    synthesize_hits, LocateConfig, Locator, SensorArray, SourceEvent, Specimen, SynthConfig,
+    VelocityModel,
 };
 use nalgebra::{Matrix3, Vector3};
 
@@ -187,7 +187,7 @@ fn sensors_record_what_reaches_their_threshold() {
     assert!(hits.iter().all(|h| !h.recorded));
     let loc = Locator::new(LocateConfig::new(VP, Specimen::PAPER)).unwrap();
     assert_eq!(
-        loc.locate_hits(&hits, &array).status,
-        LocateStatus::TooFewHits
+        loc.locate_hits(&hits, &array).failure,
+        Some(demae::sensors::Failure::TooFewHits)
     );
 }

@@ -232,6 +232,11 @@ struct LocateArgs {
     grid_spacing_mm: f64,
     trials: usize,
     seed: u64,
+    vp_vertical_m_s: Option<f64>,
+    fit_velocity: Option<String>,
+    max_semi_axis_mm: f64,
+    blunder_guard_us: f64,
+    no_reject: bool,
 }
 
 fn args(dir: &std::path::Path) -> LocateArgs {
@@ -251,6 +256,11 @@ fn args(dir: &std::path::Path) -> LocateArgs {
         grid_spacing_mm: 5.0,
         trials: 10,
         seed: 1,
+        vp_vertical_m_s: None,
+        fit_velocity: None,
+        max_semi_axis_mm: 3.0,
+        blunder_guard_us: 5.0,
+        no_reject: false,
     }
 }
 
@@ -274,6 +284,8 @@ fn run(a: &LocateArgs) -> Result<(), String> {
         ("--height-mm", a.height_mm),
         ("--pick-sigma-us", a.pick_sigma_us),
         ("--grid-spacing-mm", a.grid_spacing_mm),
+        ("--max-semi-axis-mm", a.max_semi_axis_mm),
+        ("--blunder-guard-us", a.blunder_guard_us),
     ] {
         c.arg(flag).arg(v.to_string());
     }
@@ -282,6 +294,15 @@ fn run(a: &LocateArgs) -> Result<(), String> {
     }
     if let Some(k) = &a.known_sources {
         c.arg("--known-sources").arg(k);
+    }
+    if let Some(v) = a.vp_vertical_m_s {
+        c.arg("--vp-vertical-m-s").arg(v.to_string());
+    }
+    if let Some(m) = &a.fit_velocity {
+        c.arg("--fit-velocity").arg(m);
+    }
+    if a.no_reject {
+        c.arg("--no-reject");
     }
     c.arg("--trials").arg(a.trials.to_string());
     c.arg("--seed").arg(a.seed.to_string());
@@ -322,6 +343,11 @@ fn locate_command_writes_located_csv() {
     let mut a = args(&dir);
     a.picks = Some(dir.join("picks.csv"));
     a.origins = Some(dir.join("origins.csv"));
+    // Exact synthetic arrivals: no blunders to guard against; event 8 (z = 12 mm, below the
+    // sensor levels) has a 95 % ellipsoid at 0.2 µs beyond the default 3 mm limit, so the limit
+    // is raised here: this test is about the file, the flags are tested in sensors_faults.rs.
+    a.blunder_guard_us = 0.0;
+    a.max_semi_axis_mm = 20.0;
     run(&a).unwrap();
     let out = std::fs::read_to_string(dir.join("located.csv")).unwrap();
     let lines: Vec<&str> = out.lines().collect();
@@ -337,7 +363,7 @@ fn locate_command_writes_located_csv() {
         assert_eq!(f[15], "3100.00");
     }
     let f: Vec<&str> = lines[3].split(',').collect();
-    assert_eq!((f[0], f[1], f[2], f[7]), ("9", "too_few_hits", "", "2"));
+    assert_eq!((f[0], f[1], f[2], f[7]), ("9", "failed", "", "2"));
 
     // A bad row in the picks file makes the command fail with the row in the message.
     std::fs::write(

@@ -5,8 +5,8 @@
 use demae::sensors::known::grid_sources;
 use demae::sensors::travel::{default_vp, DEFAULT_PICK_SIGMA_S};
 use demae::sensors::{
-    process_catalogue, resolution_map, LocateConfig, LocateStatus, LocationVelocity, Locator,
-    SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
+    process_catalogue, resolution_map, Failure, LocateConfig, LocateStatus, LocationVelocity,
+    Locator, SensorArray, SourceEvent, Specimen, SynthConfig, VelocityModel,
 };
 use nalgebra::Vector3;
 use rand::{RngExt, SeedableRng};
@@ -139,15 +139,25 @@ fn catalogue_pipeline_reports_share_and_errors() {
     let few = rep
         .located
         .iter()
-        .filter(|e| e.status() == LocateStatus::TooFewHits)
+        .filter(|e| e.location.failure == Some(Failure::TooFewHits))
         .count();
-    assert!(few > 0 && rep.n_located + few == events.len());
+    assert!(few > 0 && rep.n_located + few <= events.len());
+    // Every event has exactly one status.
+    let by: Vec<usize> = LocateStatus::ALL
+        .iter()
+        .map(|st| rep.located.iter().filter(|e| e.status() == *st).count())
+        .collect();
+    assert_eq!(by.iter().sum::<usize>(), events.len());
+    println!(
+        "statuses {:?}: {by:?}",
+        LocateStatus::ALL.map(|s| s.as_str())
+    );
     assert!((rep.share_located - rep.n_located as f64 / 300.0).abs() < 1e-15);
     // Each too-few event has fewer than 4 recorded hits.
     for e in rep
         .located
         .iter()
-        .filter(|e| e.status() == LocateStatus::TooFewHits)
+        .filter(|e| e.location.failure == Some(Failure::TooFewHits))
     {
         let n = rep
             .hits

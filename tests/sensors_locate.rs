@@ -1,7 +1,9 @@
 //! Locator behaviour through the public API: exact recovery, covariance against the scatter of
 //! noisy locations, status for too few hits / outside / no convergence.
 
-use demae::sensors::{LocateConfig, LocateStatus, Locator, Observation, SensorArray, Specimen};
+use demae::sensors::{
+    Failure, LocateConfig, LocateStatus, Locator, Observation, SensorArray, Specimen,
+};
 use nalgebra::{Matrix3, Vector3};
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
@@ -19,8 +21,14 @@ fn exact_obs(array: &SensorArray, x: &Vector3<f64>, t0: f64) -> Vec<Observation>
         .collect()
 }
 
+/// The estimator alone: no semi-axis limit and no blunder guard, so that a converged position
+/// inside the core is "located" wherever the geometry is weak (the quality flags have their own
+/// tests in `sensors_faults.rs`).
 fn locator() -> Locator {
-    Locator::new(LocateConfig::new(VP, Specimen::PAPER)).unwrap()
+    let mut cfg = LocateConfig::new(VP, Specimen::PAPER);
+    cfg.max_semi_axis_m = f64::INFINITY;
+    cfg.blunder_s = 0.0;
+    Locator::new(cfg).unwrap()
 }
 
 /// Positions all over the specimen: the axis, near both end faces, on the lateral surface, close
@@ -71,7 +79,14 @@ fn exact_arrivals_recover_the_source_anywhere() {
     for (i, x) in test_positions().iter().enumerate() {
         let t0 = 1.234e-3 + i as f64 * 1e-4;
         let l = loc.locate(&exact_obs(&array, x, t0));
-        assert_eq!(l.status, LocateStatus::Located, "source {x:?}");
+        // Ambiguous is allowed: with exact picks the best solution is exact, but where a second
+        // one fits within the stated pick σ (near a sensor, e.g. 1 mm inside S1) the flag is
+        // right; the position reported is still the best one, checked below.
+        assert!(
+            matches!(l.status, LocateStatus::Located | LocateStatus::Ambiguous),
+            "source {x:?}: {:?}",
+            l.status
+        );
         let err = (l.position.unwrap() - x).norm();
         worst = worst.max(err);
         assert!(
@@ -135,7 +150,7 @@ fn covariance_matches_scatter_chi_square() {
                 })
                 .collect();
             let l = loc.locate(&obs);
-            assert!(l.position.is_some() && l.status != LocateStatus::DidNotConverge);
+            assert!(l.position.is_some() && l.failure != Some(Failure::DidNotConverge));
             let e = l.position.unwrap() - x;
             let c = spatial_block(&l.covariance.unwrap());
             let d2 = (e.transpose() * c.try_inverse().unwrap() * e)[(0, 0)];
@@ -175,7 +190,8 @@ fn too_few_hits_gives_status_not_a_number() {
     let obs = exact_obs(&array, &Vector3::new(0.0, 0.0, 0.05), 0.0);
     for k in 0..4 {
         let l = locator().locate(&obs[..k]);
-        assert_eq!(l.status, LocateStatus::TooFewHits);
+        assert_eq!(l.status, LocateStatus::Failed);
+        assert_eq!(l.failure, Some(Failure::TooFewHits));
         assert_eq!(l.n_hits, k);
         assert!(l.position.is_none() && l.origin_time_s.is_none() && l.rms_s.is_none());
         assert!(l.covariance.is_none() && l.ellipsoid.is_none());
@@ -207,7 +223,8 @@ fn iteration_limit_gives_did_not_converge() {
         &Vector3::new(0.0031, 0.0017, 0.0423),
         0.0,
     ));
-    assert_eq!(l.status, LocateStatus::DidNotConverge);
+    assert_eq!(l.status, LocateStatus::Failed);
+    assert_eq!(l.failure, Some(Failure::DidNotConverge));
 }
 
 /// Bad settings are errors naming the field and the value, not panics.
@@ -225,7 +242,8 @@ fn bad_locator_settings_are_errors() {
     let mut obs = exact_obs(&array, &Vector3::new(0.0, 0.0, 0.05), 0.0);
     obs[2].arrival_s = f64::NAN;
     let l = locator().locate(&obs);
-    assert_eq!(l.status, LocateStatus::DidNotConverge);
+    assert_eq!(l.status, LocateStatus::Failed);
+    assert_eq!(l.failure, Some(Failure::NonFiniteInput));
     assert!(l.position.is_none());
 }
 

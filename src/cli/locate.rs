@@ -71,6 +71,25 @@ pub struct LocateArgs {
     /// Seed of the pick noise (Xoshiro256PlusPlus).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Vertical (along the core axis) P-wave velocity in m/s: an elliptically anisotropic core
+    /// (bedding normal to the axis); --vp-m-s is then the horizontal one.
+    #[arg(long)]
+    pub vp_vertical_m_s: Option<f64>,
+    /// Fit the velocity from the picks themselves (joint fit over the events, started from the
+    /// given or default velocity) before locating: `isotropic` or `elliptical`. The fit, with its
+    /// uncertainty, goes to velocity_fit.json beside --out.
+    #[arg(long, value_parser = ["isotropic", "elliptical"])]
+    pub fit_velocity: Option<String>,
+    /// Largest 95 % semi-axis of a located event in mm; beyond it: poorly constrained.
+    #[arg(long, default_value_t = 3.0)]
+    pub max_semi_axis_mm: f64,
+    /// Blunder guard in us: an event is poorly constrained when a pick error of this size in
+    /// one of its picks would go undetected and move it more than 5 mm (0: no guard).
+    #[arg(long, default_value_t = 5.0)]
+    pub blunder_guard_us: f64,
+    /// Keep every pick (no outlier rejection).
+    #[arg(long)]
+    pub no_reject: bool,
 }
 
 /// Run `demae locate`. Prints a summary to stdout; errors name the file, row, field and value.
@@ -100,6 +119,10 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
     let sigma = args.pick_sigma_us * 1e-6;
     let mut cfg = LocateConfig::new(vp, specimen);
     cfg.pick_sigma_s = Some(sigma).filter(|s| *s > 0.0);
+    cfg.vp_vertical_m_s = args.vp_vertical_m_s;
+    cfg.max_semi_axis_m = args.max_semi_axis_mm * 1e-3;
+    cfg.blunder_s = args.blunder_guard_us * 1e-6;
+    cfg.reject_outliers = !args.no_reject;
     let locator = Locator::new(cfg)?;
     println!(
         "array `{}`: {} sensors; {vp_note}",
@@ -166,8 +189,13 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
         }
         None => HashMap::new(),
     };
+    let groups = group_by_event(&hits);
+    let locator = match &args.fit_velocity {
+        Some(model) => fit_velocity_of(args, &cfg, &groups, &array, model)?,
+        None => locator,
+    };
     let mut located = Vec::new();
-    for (id, h) in group_by_event(&hits) {
+    for (id, h) in groups {
         let loc = locator.locate_hits(&h, &array);
         let origin = origins.get(&id).copied();
         located.push(LocatedEvent::new(id, loc, origin));
@@ -203,4 +231,64 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// `--fit-velocity`: fit, print, write velocity_fit.json beside --out, and return the locator
+/// with the fitted velocity.
+fn fit_velocity_of(
+    args: &LocateArgs,
+    cfg: &LocateConfig,
+    groups: &[(u64, Vec<demae::sensors::Hit>)],
+    array: &SensorArray,
+    model: &str,
+) -> anyhow::Result<Locator> {
+    use demae::sensors::{fit_velocity, FitModel, Observation};
+    let model = if model == "elliptical" {
+        FitModel::Elliptical
+    } else {
+        FitModel::Isotropic
+    };
+    let events: Vec<Vec<Observation>> = groups
+        .iter()
+        .map(|(_, h)| {
+            h.iter()
+                .filter(|h| h.recorded)
+                .filter_map(|h| {
+                    array.index_of(&h.sensor_id).map(|i| Observation {
+                        sensor: array.sensors[i].position,
+                        arrival_s: h.arrival_s,
+                    })
+                })
+                .collect()
+        })
+        .collect();
+    let fit = fit_velocity(cfg, &events, model)?;
+    match (fit.vp_vertical_m_s, fit.vp_vertical_sigma_m_s) {
+        (Some(vz), Some(sz)) => println!(
+            "velocity fitted from the picks: v_h = {:.1} ± {:.1} m/s, v_z = {vz:.1} ± {sz:.1} m/s \
+             (correlation {:.2}), {} events, {} picks, a-posteriori pick sigma {:.3} us",
+            fit.vp_m_s,
+            fit.vp_sigma_m_s,
+            fit.correlation.unwrap_or(f64::NAN),
+            fit.n_events,
+            fit.n_picks,
+            fit.pick_sigma_posterior_s * 1e6
+        ),
+        _ => println!(
+            "velocity fitted from the picks: vp = {:.1} ± {:.1} m/s, {} events, {} picks, \
+             a-posteriori pick sigma {:.3} us",
+            fit.vp_m_s,
+            fit.vp_sigma_m_s,
+            fit.n_events,
+            fit.n_picks,
+            fit.pick_sigma_posterior_s * 1e6
+        ),
+    }
+    let path = args.out.with_file_name("velocity_fit.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&fit)?)
+        .with_context(|| format!("writing {}", path.display()))?;
+    let mut c = *cfg;
+    c.vp_m_s = fit.vp_m_s;
+    c.vp_vertical_m_s = fit.vp_vertical_m_s;
+    Ok(Locator::new(c)?)
 }

@@ -148,6 +148,19 @@ pub fn summary_json(
             "events": r.n_events,
             "located": r.n_located,
             "share_located": r.share_located,
+            "by_status": crate::sensors::LocateStatus::ALL
+                .iter()
+                .map(|st| {
+                    let n = r.located.iter().filter(|l| l.status() == *st).count();
+                    (st.as_str().to_string(), json!({
+                        "events": n,
+                        "share": if r.n_events > 0 { n as f64 / r.n_events as f64 } else { 0.0 },
+                    }))
+                })
+                .collect::<serde_json::Map<String, serde_json::Value>>(),
+            "picks_rejected": r.located.iter().map(|l| l.location.rejected.len()).sum::<usize>(),
+            "max_semi_axis_mm": sr.max_semi_axis_m * 1e3,
+            "blunder_guard_us": sr.blunder_guard_s * 1e6,
             "error_median_mm": r.error_median_m.map(|v| v * 1e3),
             "error_p90_mm": r.error_p90_m.map(|v| v * 1e3),
             "velocity": if sr.damage_velocity { "crack_density" } else { "constant" },
@@ -266,8 +279,11 @@ fn plot_located_one(
                 .filter_map(|l| l.origin)
                 .map(|o| Circle::new((o[a] * 1e3, o[b] * 1e3), 2, RED.filled())),
         )?;
+        // Only events with status "located" are drawn as located (blue); the DEM origins of
+        // all events are drawn (red).
         c.draw_series(
             shown
+                .filter(|l| l.status() == crate::sensors::LocateStatus::Located)
                 .filter_map(|l| l.location.position)
                 .map(|p| Circle::new((p[a] * 1e3, p[b] * 1e3), 2, BLUE.filled())),
         )?;

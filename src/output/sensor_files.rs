@@ -36,12 +36,17 @@ pub fn hits_csv(hits: &[Hit]) -> String {
 /// The `located.csv` text. Columns: `event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,
 /// semi_axis1_95_mm,semi_axis2_95_mm,semi_axis3_95_mm` (semi-axes of the 95 % error ellipsoid,
 /// largest first), `origin_x_mm,origin_y_mm,origin_z_mm,distance_mm` (empty when no origin is
-/// known), and `vp_m_s`, the velocity the locator used. Empty fields where a value does not exist
-/// (e.g. too few hits).
+/// known), `vp_m_s`, the velocity the locator used (the horizontal one with anisotropy), then
+/// `reason` (why an event failed, is ambiguous or poorly constrained), `n_picks` (given; `n_hits`
+/// is those used), `rejected_picks` (`;`-separated `sensor:residual_us:sigmas:rule`, residual
+/// positive when the pick was late), `chi2` (Σr²/σ² of the picks used), `alt_x_mm,alt_y_mm,
+/// alt_z_mm` (the second solution of an ambiguous event) and `vp_vertical_m_s`. Empty fields
+/// where a value does not exist (e.g. too few hits).
 fn located_csv(events: &[LocatedEvent]) -> String {
     let mut s = String::from(
         "event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,semi_axis1_95_mm,semi_axis2_95_mm,\
-         semi_axis3_95_mm,origin_x_mm,origin_y_mm,origin_z_mm,distance_mm,vp_m_s\n",
+         semi_axis3_95_mm,origin_x_mm,origin_y_mm,origin_z_mm,distance_mm,vp_m_s,reason,n_picks,\
+         rejected_picks,chi2,alt_x_mm,alt_y_mm,alt_z_mm,vp_vertical_m_s\n",
     );
     let mm = |v: Option<f64>| v.map(|v| format!("{:.4}", v * 1e3)).unwrap_or_default();
     let sci = |v: Option<f64>| v.map(|v| format!("{v:.9e}")).unwrap_or_default();
@@ -50,9 +55,25 @@ fn located_csv(events: &[LocatedEvent]) -> String {
         let p = l.position;
         let ax = l.ellipsoid.map(|el| el.semi_axes_m);
         let o = e.origin;
+        let a = l.alternative;
+        let rejected: Vec<String> = l
+            .rejected
+            .iter()
+            .map(|r| {
+                format!(
+                    "{}:{:+.3}:{:.1}:{}",
+                    r.sensor_id
+                        .clone()
+                        .unwrap_or_else(|| format!("#{}", r.index)),
+                    r.residual_s * 1e6,
+                    r.sigmas,
+                    r.rule.as_str()
+                )
+            })
+            .collect();
         let _ = writeln!(
             s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             e.event_id,
             l.status.as_str(),
             mm(p.map(|p| p.x)),
@@ -70,6 +91,16 @@ fn located_csv(events: &[LocatedEvent]) -> String {
             mm(e.distance_to_origin_m),
             Some(l.vp_m_s)
                 .filter(|v| v.is_finite())
+                .map(|v| format!("{v:.2}"))
+                .unwrap_or_default(),
+            l.reason(),
+            l.n_picks,
+            rejected.join(";"),
+            l.chi2.map(|c| format!("{c:.3}")).unwrap_or_default(),
+            mm(a.map(|p| p.x)),
+            mm(a.map(|p| p.y)),
+            mm(a.map(|p| p.z)),
+            l.vp_vertical_m_s
                 .map(|v| format!("{v:.2}"))
                 .unwrap_or_default(),
         );

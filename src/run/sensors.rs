@@ -20,6 +20,9 @@ pub struct SensorResults {
     /// Where the P-wave speed came from, in words.
     pub vp_source: String,
     pub pick_sigma_s: f64,
+    /// The locator's semi-axis limit \[m\] and blunder guard \[s\].
+    pub max_semi_axis_m: f64,
+    pub blunder_guard_s: f64,
     pub report: CatalogueReport,
     /// Located share per 0.25-wide bin of the (3D) magnitude.
     pub by_magnitude: Vec<LocatedBin>,
@@ -153,7 +156,7 @@ pub fn apply(
         &events,
         array,
         &synth,
-        &LocateConfig::new(vp, spec),
+        &locate_config(vp, spec, settings),
         LocationVelocity::Configured,
     )
     .map_err(|e| err(&e))?;
@@ -199,16 +202,20 @@ pub fn apply(
         vp_m_s: vp,
         vp_source,
         pick_sigma_s: synth.pick_sigma_s,
+        max_semi_axis_m: settings.max_semi_axis,
+        blunder_guard_s: settings.blunder_guard,
         report,
     })
 }
 
-/// Located events with their DEM origin and magnitude, for the MCAP view.
+/// Located events (status "located" only) with their DEM origin and magnitude, for the MCAP
+/// view.
 pub fn located_glyphs(report: &CatalogueReport, cat: &AeCatalogue) -> Vec<LocatedGlyph> {
     let mw: std::collections::HashMap<u64, f64> = cat.events.iter().map(|e| (e.id, e.mw)).collect();
     report
         .located
         .iter()
+        .filter(|l| l.status() == crate::sensors::LocateStatus::Located)
         .filter_map(|l| {
             let p = l.location.position?;
             let o = l.origin?;
@@ -220,4 +227,18 @@ pub fn located_glyphs(report: &CatalogueReport, cat: &AeCatalogue) -> Vec<Locate
             })
         })
         .collect()
+}
+
+/// The locator of a run: the scene's pick σ (the noise the forward model adds, so the
+/// consistency test is the right one), its semi-axis limit and blunder guard.
+fn locate_config(
+    vp: f64,
+    spec: crate::sensors::Specimen,
+    settings: &crate::scene::SensorSettings,
+) -> LocateConfig {
+    let mut cfg = LocateConfig::new(vp, spec);
+    cfg.pick_sigma_s = Some(settings.pick_sigma).filter(|s| *s > 0.0);
+    cfg.max_semi_axis_m = settings.max_semi_axis;
+    cfg.blunder_s = settings.blunder_guard;
+    cfg
 }

@@ -8,7 +8,7 @@
 //! and PNG: `crate::output::sensor_files`.
 
 use super::array::{SensorArray, Specimen};
-use super::locate::{LocateStatus, Locator, Observation};
+use super::locate::{Failure, Locator, Observation};
 use super::stats::{median, quantile};
 use nalgebra::Vector3;
 use rand::SeedableRng;
@@ -47,7 +47,7 @@ pub fn grid_sources(specimen: &Specimen, spacing_m: f64) -> Vec<Vector3<f64>> {
 #[derive(Debug, Clone, PartialEq)]
 pub struct KnownPoint {
     pub position: Vector3<f64>,
-    /// Trials that gave a converged position (located or just outside the specimen).
+    /// Trials that gave a converged position (whatever its quality status).
     pub n_converged: usize,
     pub n_trials: usize,
     /// RMS over the converged trials of |x_located − x_true| \[m\] (NaN if none converged).
@@ -113,9 +113,11 @@ pub fn resolution_map(
                 o.arrival_s = e.arrival_s + noise;
             }
             let loc = locator.locate(&obs);
-            if matches!(
-                loc.status,
-                LocateStatus::Located | LocateStatus::OutsideSpecimen
+            // Converged: a position, whatever the quality flags say (the map is about the
+            // estimator's error, flagged or not).
+            if !matches!(
+                loc.failure,
+                Some(Failure::TooFewHits | Failure::NonFiniteInput | Failure::DidNotConverge)
             ) {
                 if let Some(p) = loc.position {
                     sum2 += (p - x).norm_squared();

@@ -11,8 +11,12 @@
 //!   spreading, Q, the sensor's orientation, sensitivity and full scale
 //!   ([`travel::PhysicalAmplitude`]); record threshold; Gaussian pick noise from a seed.
 //! * [`sensitivity`]: the sensitivity that makes synthetic amplitudes distributed as a lab's.
-//! * [`locate`]: Geiger's method with Levenberg–Marquardt damping from a grid-search start; status,
-//!   RMS residual, covariance and the 95 % error ellipsoid.
+//! * [`locate`]: Geiger's method with Levenberg–Marquardt damping from grid-search starts, robust
+//!   rejection of bad picks (Tukey IRLS, leave-one-out), a χ² consistency test, second-solution
+//!   search, optional elliptical anisotropy; a quality status (located / ambiguous / poorly
+//!   constrained / outside specimen / failed), RMS residual, covariance and the 95 % ellipsoid.
+//! * [`velocity_fit`]: the velocity (isotropic or elliptical) fitted jointly from many events'
+//!   picks, with its uncertainty, when the lab has no measurement.
 //! * [`picks`]: picks CSV in (`event_id,sensor_id,arrival_s,amplitude_db`; `event_id` a
 //!   non-negative integer, the `u64` event id used everywhere).
 //! * [`known`]: known-source check (the array's resolution map).
@@ -31,11 +35,13 @@ pub mod pipeline;
 pub mod sensitivity;
 pub mod stats;
 pub mod travel;
+pub mod velocity_fit;
 
 pub use array::{ArrayError, Sensor, SensorArray, Specimen};
 pub use known::{grid_sources, resolution_map, KnownPoint, ResolutionMap};
 pub use locate::{
-    ErrorEllipsoid, LocateConfig, LocateError, LocateStatus, Location, Locator, Observation,
+    ErrorEllipsoid, Failure, LocateConfig, LocateError, LocateStatus, Location, Locator,
+    Observation, RejectRule, RejectedPick, UnguardedPick,
 };
 pub use picks::{parse_picks, CsvError, LocatedEvent};
 pub use pipeline::{process_catalogue, CatalogueReport, LocationVelocity, PipelineError};
@@ -43,3 +49,4 @@ pub use travel::{
     arrival_time, synthesize_hits, vp_from_elastic, Hit, PhysicalAmplitude, SourceEvent,
     SynthConfig, TravelError, VelocityModel,
 };
+pub use velocity_fit::{fit_velocity, FitModel, VelocityFit, VelocityFitError};
