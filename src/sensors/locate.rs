@@ -374,6 +374,10 @@ struct Rescue {
     rival: Option<Vector3<f64>>,
 }
 
+/// A subset tried by outlier rejection: the rejected picks with their residuals \[m\], the rule,
+/// the picks kept and their fits (best first).
+struct Try(Vec<(usize, f64)>, RejectRule, Vec<usize>, Vec<Fit>);
+
 /// One least-squares solution in the solver's coordinates (scaled for anisotropy).
 #[derive(Debug, Clone, Copy)]
 struct Fit {
@@ -695,8 +699,7 @@ impl Locator {
         let mut rej: Vec<RejectedPick> = Vec::new();
         let robust = self.robust_fit(pb, sigma_m);
         while keep.len() >= 6 {
-            // (rejected indices with their residuals, rule, kept, fits)
-            let mut tries: Vec<(Vec<(usize, f64)>, RejectRule, Vec<usize>, Vec<Fit>)> = Vec::new();
+            let mut tries: Vec<Try> = Vec::new();
             if let (Some(m), true) = (robust, rej.is_empty()) {
                 let mut flagged: Vec<(usize, f64)> = keep
                     .iter()
@@ -712,7 +715,7 @@ impl Locator {
                         .filter(|i| flagged.iter().all(|f| f.0 != *i))
                         .collect();
                     let fits = self.fits(pb, &rest);
-                    tries.push((flagged, RejectRule::RobustResidual, rest, fits));
+                    tries.push(Try(flagged, RejectRule::RobustResidual, rest, fits));
                 }
             }
             for k in 0..keep.len() {
@@ -725,19 +728,15 @@ impl Locator {
                 if tries.iter().any(|t| t.2 == rest) {
                     continue; // the robust rule already tried this subset
                 }
-                tries.push((vec![(i, e)], RejectRule::LeaveOneOut, rest, fits));
+                tries.push(Try(vec![(i, e)], RejectRule::LeaveOneOut, rest, fits));
             }
             tries.retain(|t| t.3.first().is_some_and(|f| f.converged));
-            let ok = |t: &(Vec<(usize, f64)>, RejectRule, Vec<usize>, Vec<Fit>)| {
-                Self::consistent(t.3[0].cost, t.2.len(), sigma_m)
+            let ok = |t: &Try| Self::consistent(t.3[0].cost, t.2.len(), sigma_m);
+            let order = |a: &Try, b: &Try| {
+                a.0.len()
+                    .cmp(&b.0.len())
+                    .then(a.3[0].cost.total_cmp(&b.3[0].cost))
             };
-            let order =
-                |a: &(Vec<(usize, f64)>, RejectRule, Vec<usize>, Vec<Fit>),
-                 b: &(Vec<(usize, f64)>, RejectRule, Vec<usize>, Vec<Fit>)| {
-                    a.0.len()
-                        .cmp(&b.0.len())
-                        .then(a.3[0].cost.total_cmp(&b.3[0].cost))
-                };
             let mut passing: Vec<_> = tries.iter().filter(|t| ok(t)).collect();
             passing.sort_by(|a, b| order(a, b));
             if let Some(&chosen) = passing.first() {
@@ -926,7 +925,7 @@ impl Locator {
             }
         };
         let rho = |e: f64, c: f64| {
-            let u = (e / c).min(1.0).max(-1.0);
+            let u = (e / c).clamp(-1.0, 1.0);
             1.0 - (1.0 - u * u).powi(3)
         };
         let mut best: Option<(f64, Vector4<f64>)> = None;
@@ -1041,7 +1040,7 @@ impl Locator {
         let (lo, hi) = eig
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(l, h), &e| (l.min(e), h.max(e)));
-        if !(lo > 1e-10 * hi) {
+        if lo.is_nan() || lo <= 1e-10 * hi {
             return (None, None);
         }
         let n = keep.len();

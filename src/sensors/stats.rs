@@ -75,6 +75,32 @@ pub fn detection_magnitude(events: &[(f64, bool)], share: f64) -> Option<f64> {
     best
 }
 
+/// Significance of the locator's consistency test: a fit whose Σr²/σ² exceeds the χ²
+/// quantile at 1 − α for its degrees of freedom is called inconsistent with the pick σ.
+pub const CONSISTENCY_ALPHA: f64 = 1e-3;
+
+/// χ² quantiles at 1 − [`CONSISTENCY_ALPHA`] (0.999) for 1–30 degrees of freedom (standard
+/// tables, e.g. Abramowitz & Stegun table 26.8; the 2-dof value is −2 ln 0.001 = 13.8155).
+const CHI2_999: [f64; 30] = [
+    10.828, 13.816, 16.266, 18.467, 20.515, 22.458, 24.322, 26.124, 27.877, 29.588, 31.264, 32.909,
+    34.528, 36.123, 37.697, 39.252, 40.790, 42.312, 43.820, 45.315, 46.797, 48.268, 49.728, 51.179,
+    52.620, 54.052, 55.476, 56.892, 58.301, 59.703,
+];
+
+/// The χ² quantile at 0.999 for `dof` degrees of freedom (`dof` 0 is taken as 1): the table to
+/// 30, the Wilson–Hilferty cube-root approximation beyond (error under 0.2 % there).
+pub fn chi2_quantile_999(dof: usize) -> f64 {
+    let k = dof.max(1);
+    if k <= CHI2_999.len() {
+        return CHI2_999[k - 1];
+    }
+    // z at 0.999 of the standard normal.
+    let z = 3.090_232_306_167_813;
+    let kf = k as f64;
+    let a = 2.0 / (9.0 * kf);
+    kf * (1.0 - a + z * a.sqrt()).powi(3)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -106,30 +132,14 @@ mod tests {
         assert_eq!((b[0].mw_from, b[0].events, b[0].located), (-7.0, 5, 1));
         assert_eq!((b[1].mw_from, b[1].events, b[1].located), (-6.5, 5, 5));
     }
-}
 
-/// Significance of the locator's consistency test: a fit whose Σr²/σ² exceeds the χ²
-/// quantile at 1 − α for its degrees of freedom is called inconsistent with the pick σ.
-pub const CONSISTENCY_ALPHA: f64 = 1e-3;
-
-/// χ² quantiles at 1 − [`CONSISTENCY_ALPHA`] (0.999) for 1–30 degrees of freedom (standard
-/// tables, e.g. Abramowitz & Stegun table 26.8; the 2-dof value is −2 ln 0.001 = 13.8155).
-const CHI2_999: [f64; 30] = [
-    10.828, 13.816, 16.266, 18.467, 20.515, 22.458, 24.322, 26.124, 27.877, 29.588, 31.264, 32.909,
-    34.528, 36.123, 37.697, 39.252, 40.790, 42.312, 43.820, 45.315, 46.797, 48.268, 49.728, 51.179,
-    52.620, 54.052, 55.476, 56.892, 58.301, 59.703,
-];
-
-/// The χ² quantile at 0.999 for `dof` degrees of freedom (`dof` 0 is taken as 1): the table to
-/// 30, the Wilson–Hilferty cube-root approximation beyond (error under 0.2 % there).
-pub fn chi2_quantile_999(dof: usize) -> f64 {
-    let k = dof.max(1);
-    if k <= CHI2_999.len() {
-        return CHI2_999[k - 1];
+    /// The table's 2-dof entry is exact (−2 ln α); beyond the table Wilson–Hilferty joins it
+    /// within its stated 0.2 % (30 → 31 dof steps by ~1.4, the table's own increments).
+    #[test]
+    fn chi2_quantiles() {
+        assert!((super::chi2_quantile_999(2) + 2.0 * 1e-3f64.ln()).abs() < 1e-3);
+        assert_eq!(super::chi2_quantile_999(0), super::chi2_quantile_999(1));
+        let (a, b) = (super::chi2_quantile_999(30), super::chi2_quantile_999(31));
+        assert!(b > a && b - a < 1.5 && b - a > 1.3, "{a} {b}");
     }
-    // z at 0.999 of the standard normal.
-    let z = 3.090_232_306_167_813;
-    let kf = k as f64;
-    let a = 2.0 / (9.0 * kf);
-    kf * (1.0 - a + z * a.sqrt()).powi(3)
 }
