@@ -426,3 +426,60 @@ fn locate_command_default_vp_and_source_csv() {
     let e = run(&a).unwrap_err();
     assert!(e.contains("nu") && e.contains("0.6"), "{e}");
 }
+
+/// `locate --fit-velocity` end to end on a lab-style picks file: 40 events at a velocity the
+/// command is not told (it starts 8 % low), 0.1 µs noise, one event with a pick 5 µs late at S3.
+/// The fitted velocity is within 3 σ of the truth and written to velocity_fit.json; the late pick
+/// is rejected and named in located.csv.
+#[test]
+fn locate_command_fits_the_velocity_and_rejects_a_late_pick() {
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    let dir = tmp_dir("cli-fit");
+    let array = SensorArray::paper_six();
+    let v = 3300.0;
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(4);
+    let noise = Normal::new(0.0, 0.1e-6).unwrap();
+    let mut text = String::from("event_id,sensor_id,arrival_s\n");
+    for e in 0..40u64 {
+        let (x, y) = (
+            rng.random_range(-0.012..0.012),
+            rng.random_range(-0.012..0.012),
+        );
+        let p = Vector3::new(x, y, rng.random_range(0.03..0.07));
+        for s in &array.sensors {
+            let mut t = 0.01 * e as f64 + (s.position - p).norm() / v + noise.sample(&mut rng);
+            if e == 5 && s.id == "S3" {
+                t += 5e-6;
+            }
+            text.push_str(&format!("{e},{},{t:.12e}\n", s.id));
+        }
+    }
+    std::fs::write(dir.join("picks.csv"), text).unwrap();
+    let mut a = args(&dir);
+    a.picks = Some(dir.join("picks.csv"));
+    a.vp_m_s = Some(0.92 * v);
+    a.pick_sigma_us = 0.1;
+    a.fit_velocity = Some("isotropic".into());
+    run(&a).unwrap();
+    let fit: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("velocity_fit.json")).unwrap())
+            .unwrap();
+    let (vf, sf) = (
+        fit["vp_m_s"].as_f64().unwrap(),
+        fit["vp_sigma_m_s"].as_f64().unwrap(),
+    );
+    assert!((vf - v).abs() < 3.0 * sf && sf < 0.01 * v, "{fit}");
+    let out = std::fs::read_to_string(dir.join("located.csv")).unwrap();
+    let header: Vec<&str> = out.lines().next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let row5: Vec<&str> = out
+        .lines()
+        .find(|l| l.starts_with("5,"))
+        .unwrap()
+        .split(',')
+        .collect();
+    assert!(row5[col("rejected_picks")].starts_with("S3:+"), "{row5:?}");
+    assert_eq!(row5[col("n_picks")], "6");
+    assert_eq!(row5[col("n_hits")], "5");
+}

@@ -15,7 +15,7 @@
 //! | `/specimen/platens` | `foxglove.SceneUpdate` | the two platens as thin cylinders |
 //! | `/specimen/membrane` | `foxglove.SceneUpdate` | the membrane as a triangle list (+ wireframe) |
 //! | `/ae/events` | `foxglove.SceneUpdate` | AE events at their DEM centre, sized by magnitude |
-//! | `/ae/located` | `foxglove.SceneUpdate` | located events, with a line to the DEM origin |
+//! | `/ae/located` | `foxglove.SceneUpdate` | located events (status "located" only), with a line to the DEM origin |
 //! | `/ae/sensors` | `foxglove.SceneUpdate` | sensors: discs with their normals and labels |
 //! | `/test/state` | `dem.TestState` (ours) | numbers for the Plot panel |
 //! | `/log` | `foxglove.Log` | stage changes and warnings |
