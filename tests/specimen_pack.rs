@@ -75,6 +75,34 @@ fn packs_are_cached_by_their_parameters() {
     let mut other = s.clone();
     other.seed = 6;
     assert_ne!(cache_path(&dir, &s), cache_path(&dir, &other));
+
+    // A cache file that still parses but whose numbers changed (one digit of one coordinate)
+    // fails its checksum and is rebuilt, bit-identical to the fresh pack; so is a truncated one.
+    let path = cache_path(&dir, &s);
+    let text = std::fs::read_to_string(&path).unwrap();
+    let at = text.find("\"spheres\":[[").unwrap() + 12;
+    let digit = text[at..]
+        .find(|c: char| c.is_ascii_digit() && c != '0')
+        .unwrap()
+        + at;
+    let mut bytes = text.clone().into_bytes();
+    bytes[digit] = if bytes[digit] == b'9' {
+        b'8'
+    } else {
+        bytes[digit] + 1
+    };
+    std::fs::write(&path, &bytes).unwrap();
+    let (c, _, from_cache_c) = cached_pack(&s, &dir, Some(2)).unwrap();
+    assert!(!from_cache_c, "a corrupted cache is not trusted");
+    assert!(c.pos == a.pos && c.radius == a.radius);
+    std::fs::write(&path, &text.as_bytes()[..text.len() / 2]).unwrap();
+    let (d, _, from_cache_d) = cached_pack(&s, &dir, Some(2)).unwrap();
+    assert!(!from_cache_d, "a truncated cache is not trusted");
+    assert!(d.pos == a.pos);
+    assert!(
+        cached_pack(&s, &dir, Some(2)).unwrap().2,
+        "and it was written again"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 

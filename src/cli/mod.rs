@@ -104,7 +104,14 @@ pub fn main() -> i32 {
         Ok(()) => 0,
         Err(e) => {
             eprintln!("error: {e:#}");
-            1
+            // a run stopped by a signal exits as the shell reports a signal: 128 + its number
+            // (130 for SIGINT, 143 for SIGTERM)
+            match e.downcast_ref::<demae::run::RunError>() {
+                Some(demae::run::RunError::Interrupted { signal, .. }) if *signal > 0 => {
+                    128 + *signal as i32
+                }
+                _ => 1,
+            }
         }
     }
 }

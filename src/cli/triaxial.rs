@@ -40,6 +40,10 @@ pub struct TriaxialArgs {
     /// No progress bar.
     #[arg(long)]
     pub quiet: bool,
+    /// Run into an --out folder that holds another run's outputs (a different scene or
+    /// settings), replacing them; without it such a folder is refused (no silent mixing).
+    #[arg(long)]
+    pub force: bool,
     /// Also write run.mcap for Foxglove (3D specimen, cracks, AE events, membrane, plots).
     #[arg(long)]
     pub mcap: bool,
@@ -98,8 +102,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     if a.threads == Some(0) {
         bail!("--threads = 0: at least one thread is needed");
     }
-    std::fs::create_dir_all(&a.out)
-        .with_context(|| format!("cannot create run folder {}", a.out.display()))?;
+    claim_folder(&a.out, &scene, a.force)?;
     let bar = Arc::new(Mutex::new(None::<ProgressBar>));
     let quiet = a.quiet;
     let on_event = {
@@ -112,8 +115,13 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
         out: Some(a.out.clone()),
         on_event: Some(Arc::new(on_event)),
         max_spheres: Some(a.max_spheres),
+        stop: Some(graceful_stop()?),
     };
-    let results = run_triaxial(&scene, &opts)?;
+    let results = run_triaxial(&scene, &opts);
+    if let Some(b) = bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
+        b.finish_and_clear();
+    }
+    let results = results?;
     if let Some(md) = &results.table_md {
         eprintln!("{md}");
         eprintln!("report: {}", a.out.join("report.html").display());
@@ -184,4 +192,73 @@ fn on_event(ev: &RunEvent, quiet: bool, bar: &Mutex<Option<ProgressBar>>) {
             );
         }
     }
+}
+
+/// SIGINT and SIGTERM: the first stores its number in the returned flag (the run stops at the
+/// next step and writes what it has); a second one exits at once with 128 + its number.
+fn graceful_stop() -> anyhow::Result<Arc<std::sync::atomic::AtomicUsize>> {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    use std::sync::atomic::{AtomicBool, AtomicUsize};
+    let which = Arc::new(AtomicUsize::new(0));
+    let armed = Arc::new(AtomicBool::new(false));
+    for sig in [SIGINT, SIGTERM] {
+        // the order matters: the exit is checked before the first signal arms it
+        signal_hook::flag::register_conditional_shutdown(sig, 128 + sig, armed.clone())
+            .context("installing the signal handlers")?;
+        signal_hook::flag::register(sig, armed.clone())
+            .context("installing the signal handlers")?;
+        signal_hook::flag::register_usize(sig, which.clone(), sig as usize)
+            .context("installing the signal handlers")?;
+    }
+    Ok(which)
+}
+
+/// The marker a run leaves in its folder: what ran there (a hash of the effective scene, with
+/// every override applied).
+const MARKER: &str = ".demae-run.json";
+
+/// Make `out` this run's folder. A folder that holds another run's outputs (another scene or
+/// other settings, or outputs without a marker) is refused unless `force`; the same run again
+/// may overwrite its own outputs.
+fn claim_folder(out: &std::path::Path, scene: &Scene, force: bool) -> anyhow::Result<()> {
+    let json = serde_json::to_string(scene).context("encoding the scene")?;
+    let mut h: u64 = 0xcbf29ce484222325;
+    for b in json.bytes() {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    }
+    let hash = format!("{h:016x}");
+    let marker = out.join(MARKER);
+    let outputs = std::fs::read_dir(out).map_or(false, |d| {
+        d.flatten().any(|e| {
+            let n = e.file_name().to_string_lossy().to_string();
+            n == "summary.json"
+                || n == "failed.json"
+                || n == "stress_strain.csv"
+                || n == "table.md"
+                || n.starts_with("cp")
+        })
+    });
+    if outputs && !force {
+        let theirs = std::fs::read_to_string(&marker)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+            .and_then(|v| v["scene_hash"].as_str().map(str::to_string));
+        if theirs.as_deref() != Some(hash.as_str()) {
+            bail!(
+                "--out {} holds the outputs of another run ({}); choose another --out, or add --force to replace them",
+                out.display(),
+                match theirs {
+                    Some(_) => "another scene or other settings",
+                    None => "not marked as a demae run of this version",
+                }
+            );
+        }
+    }
+    std::fs::create_dir_all(out)
+        .with_context(|| format!("cannot create run folder {}", out.display()))?;
+    let text = serde_json::json!({ "scene_hash": hash, "scene": scene.name, "demae": env!("CARGO_PKG_VERSION") });
+    std::fs::write(&marker, text.to_string())
+        .with_context(|| format!("cannot write {}", marker.display()))?;
+    Ok(())
 }

@@ -260,7 +260,8 @@ pub struct McapOptions {
     pub position_resolution_m: f64,
     /// zstd level (0 = the library default, 3); `None`: no compression.
     pub zstd_level: Option<u32>,
-    /// Target uncompressed chunk size [bytes] (default 4 MiB).
+    /// Target uncompressed chunk size [bytes] (default 1 MiB: a run killed outright leaves a
+    /// file that the standard stream readers read up to its last complete chunk).
     pub chunk_size: u64,
 }
 
@@ -284,7 +285,7 @@ impl Default for McapOptions {
             display_scale: 1.0,
             position_resolution_m: 1e-6,
             zstd_level: Some(0),
-            chunk_size: 4 * 1024 * 1024,
+            chunk_size: 1024 * 1024,
         }
     }
 }

@@ -10,10 +10,11 @@
 //!   the lab, the strength envelope both ways, the plots of all pressures, the paper's values).
 //! * [`run_files`]: a run folder from the run layer's results: the CSV catalogues,
 //!   `summary.json`, the plots and the four-pressure table; [`mcap_observer`]: the MCAP writer as
-//!   an observer of the test.
+//!   an observer of the test; [`stream`]: `stress_strain.csv` and `cracks.csv` streamed while
+//!   the test runs (flushed every 2 s), replaced by the final files when it ends.
 //!
 //! This layer takes plain data (catalogues, slices of positions, radii, glyph structs) and knows
-//! nothing of the engine except in [`mcap_observer`], which reads it; `ae` and `sensors` write no
+//! nothing of the engine except in [`mcap_observer`] and [`stream`], which read it; `ae` and `sensors` write no
 //! files. Output reads every layer; only the run layer and the CLI import it.
 
 pub mod ae_files;
@@ -22,6 +23,7 @@ pub mod files;
 pub mod foxglove;
 pub mod mcap;
 pub mod sensor_files;
+pub mod stream;
 
 pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;

@@ -21,55 +21,69 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 }
 
 pub fn stress_strain_csv(records: &[Record]) -> String {
-    let mut s = String::from(
-        "step,time_s,stage,axial_strain,axial_stress_mpa,deviatoric_stress_mpa,confining_stress_mpa,lateral_strain,volumetric_strain,lateral_strain_envelope,tensile_cracks,shear_cracks,platen_imbalance\n",
-    );
+    let mut s = String::from(STRESS_STRAIN_HEADER);
     for r in records {
-        s.push_str(&format!(
-            "{},{:.9e},{},{:.6e},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{},{},{:.4e}\n",
-            r.step,
-            r.time_s,
-            r.stage,
-            r.axial_strain,
-            r.axial_stress_mpa,
-            r.deviatoric_stress_mpa,
-            r.confining_stress_mpa,
-            r.lateral_strain,
-            r.volumetric_strain,
-            r.lateral_strain_envelope,
-            r.tensile_cracks,
-            r.shear_cracks,
-            r.platen_imbalance
-        ));
+        s.push_str(&stress_strain_row(r));
     }
     s
 }
 
+/// The header line of `stress_strain.csv`.
+pub const STRESS_STRAIN_HEADER: &str = "step,time_s,stage,axial_strain,axial_stress_mpa,deviatoric_stress_mpa,confining_stress_mpa,lateral_strain,volumetric_strain,lateral_strain_envelope,tensile_cracks,shear_cracks,platen_imbalance\n";
+
+/// One line of `stress_strain.csv` (the streamed file and the final one share it).
+pub fn stress_strain_row(r: &Record) -> String {
+    format!(
+        "{},{:.9e},{},{:.6e},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{},{},{:.4e}\n",
+        r.step,
+        r.time_s,
+        r.stage,
+        r.axial_strain,
+        r.axial_stress_mpa,
+        r.deviatoric_stress_mpa,
+        r.confining_stress_mpa,
+        r.lateral_strain,
+        r.volumetric_strain,
+        r.lateral_strain_envelope,
+        r.tensile_cracks,
+        r.shear_cracks,
+        r.platen_imbalance
+    )
+}
+
+/// The header line of `cracks.csv`.
+pub const CRACKS_HEADER: &str = "id,time_s,step,axial_strain,x_mm,y_mm,z_mm,nx,ny,nz,bond_radius_mm,kind,particle_a,particle_b,event_id\n";
+
+/// One line of `cracks.csv`: crack `k`, its AE event (empty when none or not known yet).
+pub fn crack_row(k: usize, c: &CrackRow, event: Option<u64>) -> String {
+    let cr = &c.crack;
+    let ev = event.map_or(String::new(), |v| v.to_string());
+    format!(
+        "{k},{:.9e},{},{:.6e},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{},{},{},{ev}\n",
+        cr.time,
+        cr.step,
+        c.axial_strain,
+        cr.position.x * 1e3,
+        cr.position.y * 1e3,
+        cr.position.z * 1e3,
+        cr.normal.x,
+        cr.normal.y,
+        cr.normal.z,
+        cr.bond_radius * 1e3,
+        cr.kind.as_str(),
+        cr.particles[0],
+        cr.particles[1],
+    )
+}
+
 /// `event` holds the AE event id of each crack when the AE model ran.
 pub fn cracks_csv(cracks: &[CrackRow], event: Option<&[Option<u64>]>) -> String {
-    let mut s = String::from(
-        "id,time_s,step,axial_strain,x_mm,y_mm,z_mm,nx,ny,nz,bond_radius_mm,kind,particle_a,particle_b,event_id\n",
-    );
+    let mut s = String::from(CRACKS_HEADER);
     for (k, c) in cracks.iter().enumerate() {
-        let cr = &c.crack;
-        let ev = event
-            .and_then(|e| e.get(k).copied().flatten())
-            .map_or(String::new(), |v| v.to_string());
-        s.push_str(&format!(
-            "{k},{:.9e},{},{:.6e},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{},{},{},{ev}\n",
-            cr.time,
-            cr.step,
-            c.axial_strain,
-            cr.position.x * 1e3,
-            cr.position.y * 1e3,
-            cr.position.z * 1e3,
-            cr.normal.x,
-            cr.normal.y,
-            cr.normal.z,
-            cr.bond_radius * 1e3,
-            cr.kind.as_str(),
-            cr.particles[0],
-            cr.particles[1],
+        s.push_str(&crack_row(
+            k,
+            c,
+            event.and_then(|e| e.get(k).copied().flatten()),
         ));
     }
     s

@@ -120,6 +120,12 @@ pub fn summary_json(
         "pack": pack,
         "test": s,
     });
+    if s.interrupted {
+        // at the top, where a reader looks first: this is not a finished test
+        summary["interrupted"] = json!(true);
+        summary["interrupted_stage"] = json!(s.interrupted_stage);
+        summary["interrupted_at_step"] = json!(s.steps);
+    }
     if let Some(ae) = &t.ae {
         summary["ae"] = serde_json::to_value(&ae.summary).map_err(enc)?;
         summary["ae"]["wall_time_fraction"] = json!(ae.wall_time_fraction);

@@ -18,6 +18,11 @@ pub trait Observer: Send {
     fn on_step(&mut self, _e: &Engine, _axial_strain: f64) {}
     /// At every record of the loading stage.
     fn on_record(&mut self, _e: &Engine, _membrane: Option<&Membrane>, _r: &Record) {}
+    /// Asked after every step: true stops the test there (a graceful stop: the test ends as
+    /// interrupted, with what it has).
+    fn stop_requested(&self) -> bool {
+        false
+    }
 }
 
 /// An observer that does nothing.
@@ -81,6 +86,10 @@ pub struct TestSummary {
     pub platen_imbalance_mean: f64,
     pub platen_imbalance_at_peak: f64,
     pub stop_reason: String,
+    /// The test was stopped on request (a signal) before its end: the stage it was in
+    /// (`consolidation` or `loading`) and the step; its figures are those of the records so far.
+    pub interrupted: bool,
+    pub interrupted_stage: Option<String>,
     pub consolidation_converged: bool,
     /// Volume inside the confinement (or of the specimen's envelope) and platen separation at
     /// the end of consolidation [m³], [m].
@@ -254,7 +263,7 @@ pub fn run_test(
     };
     let cell = Cell::new(scene, particles, mem_id);
     let mut cracks = Cracks::default();
-    let (steps_consolidation, converged) = match mem_id {
+    let (steps_consolidation, converged, stopped) = match mem_id {
         Some(_) => consolidate(
             &mut e,
             &cell,
@@ -264,17 +273,28 @@ pub fn run_test(
             observer,
             progress,
         )?,
-        None => (0, true),
+        None => (0, true, false),
     };
-    let load = load(
-        &mut e,
-        &cell,
-        scene,
-        confining.pa(),
-        &mut cracks,
-        observer,
-        progress,
-    )?;
+    let load = if stopped {
+        Loading::interrupted_before(&e, &cell)
+    } else {
+        load(
+            &mut e,
+            &cell,
+            scene,
+            confining.pa(),
+            &mut cracks,
+            observer,
+            progress,
+        )?
+    };
+    let interrupted_stage = if stopped {
+        Some("consolidation".to_string())
+    } else if load.interrupted {
+        Some("loading".to_string())
+    } else {
+        None
+    };
     let records = load.records;
     let peak = load.peak;
     let (young, poisson, imb_mean) = figures(&records, peak, scene.modulus_window);
@@ -296,6 +316,8 @@ pub fn run_test(
         platen_imbalance_mean: imb_mean,
         platen_imbalance_at_peak: records.get(peak.2).map_or(0.0, |r| r.platen_imbalance),
         stop_reason: load.stop_reason,
+        interrupted: interrupted_stage.is_some(),
+        interrupted_stage,
         consolidation_converged: converged,
         consolidated_volume_m3: load.v0,
         consolidated_height_m: load.h0,
@@ -311,7 +333,8 @@ pub fn run_test(
 /// Stage 1: isotropic consolidation to σ3. The membrane applies σ3 laterally; each platen is
 /// servo-controlled towards σ3 until the smoothed mean platen stress and the membrane's
 /// transmitted stress are within tolerance and the enclosed volume has settled, for
-/// `hold_steps` steps in a row. Returns the steps taken and whether it converged.
+/// `hold_steps` steps in a row. Returns the steps taken, whether it converged and whether it was
+/// interrupted ([`Observer::stop_requested`]).
 fn consolidate(
     e: &mut Engine,
     cell: &Cell,
@@ -320,7 +343,7 @@ fn consolidate(
     cracks: &mut Cracks,
     observer: &mut dyn Observer,
     progress: Progress,
-) -> Result<(u64, bool), EngineError> {
+) -> Result<(u64, bool, bool), EngineError> {
     let c = cell.membrane(e).expect("consolidation needs a membrane");
     let max_steps = servo.max_consolidation_steps;
     let window = servo.volume_window_steps;
@@ -336,10 +359,15 @@ fn consolidate(
     let mut sm_c_lag = c.transmitted_stress();
     let mut vol_steady = false;
     let a = servo.smoothing;
+    let mut interrupted = false;
     let taken = e.run_with(max_steps, |e| {
         k += 1;
         cracks.take(e, 0.0);
         observer.on_step(e, 0.0);
+        if observer.stop_requested() {
+            interrupted = true;
+            return false;
+        }
         let (sb, st) = cell.platen_stress(e);
         sm_b += (sb - sm_b) * a;
         sm_t += (st - sm_t) * a;
@@ -390,7 +418,7 @@ fn consolidate(
         }
         ok_for < servo.hold_steps
     })?;
-    Ok((taken, taken < max_steps))
+    Ok((taken, taken < max_steps && !interrupted, interrupted))
 }
 
 /// What the loading stage measured.
@@ -404,6 +432,30 @@ struct Loading {
     h0: f64,
     v0: f64,
     r_surface0: f64,
+    /// Stopped on request.
+    interrupted: bool,
+}
+
+impl Loading {
+    /// No loading: the test was interrupted during consolidation (the geometry is the state
+    /// reached).
+    fn interrupted_before(e: &Engine, cell: &Cell) -> Loading {
+        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let r_surface0 = cell.surface_radius(e);
+        let v0 = cell
+            .membrane(e)
+            .map_or(PI * r_surface0 * r_surface0 * h0, |c| c.enclosed_volume());
+        Loading {
+            records: Vec::new(),
+            peak: (0.0, 0.0, 0),
+            stop_reason: "interrupted during consolidation".into(),
+            confining_dev: None,
+            h0,
+            v0,
+            r_surface0,
+            interrupted: true,
+        }
+    }
 }
 
 /// Stage 2: axial loading at constant platen velocity, a record every `record_every` steps,
@@ -442,6 +494,7 @@ fn load(
     let max_steps = ((strain_limit * h0 / (2.0 * v)) / dt * servo.loading_step_margin) as u64
         + LOADING_EXTRA_STEPS;
     let mut k = 0u64;
+    let mut interrupted = false;
     e.run_with(max_steps, |e| {
         k += 1;
         let zb = Cell::z_of(e, 0);
@@ -449,6 +502,11 @@ fn load(
         let strain = (h0 - (zt - zb)) / h0;
         cracks.take(e, strain);
         observer.on_step(e, strain);
+        if observer.stop_requested() {
+            stop_reason = "interrupted".into();
+            interrupted = true;
+            return false;
+        }
         if !k.is_multiple_of(record_every) {
             return true;
         }
@@ -523,6 +581,7 @@ fn load(
         h0,
         v0,
         r_surface0,
+        interrupted,
     })
 }
 

@@ -52,6 +52,11 @@ pub struct RunOptions {
     pub on_event: Option<EventSink>,
     /// Refuse a scene whose estimated sphere count exceeds this (None: [`DEFAULT_MAX_SPHERES`]).
     pub max_spheres: Option<usize>,
+    /// A graceful stop: when this holds a non-zero value (the CLI stores the number of the
+    /// signal that asked), the test ends at the next step, its outputs are written with
+    /// `"interrupted": true`, no further pressure starts, and the run returns
+    /// [`RunError::Interrupted`].
+    pub stop: Option<Arc<std::sync::atomic::AtomicUsize>>,
 }
 
 /// The default size guard: 2,000,000 spheres (the engine's flat arrays, neighbour and bond
@@ -121,6 +126,12 @@ pub enum RunError {
         reason: String,
         dir: Option<PathBuf>,
     },
+    #[error("interrupted (signal {signal}) during the test at σ3 = {sigma3_mpa} MPa{}", match dir { Some(d) => format!("; what it had is written in {} (summary.json says \"interrupted\": true)", d.display()), None => String::new() })]
+    Interrupted {
+        signal: usize,
+        sigma3_mpa: f64,
+        dir: Option<PathBuf>,
+    },
     #[error("cannot create run folder {path}: {source}")]
     Folder {
         path: PathBuf,
@@ -187,6 +198,20 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
             })?;
         }
         let t = run_test(scene, &specimen, s3, opts, dir.as_deref())?;
+        if t.output.summary.interrupted {
+            if let Some(d) = &dir {
+                crate::output::run_files::write_test(d, scene, &specimen.pack, &t)?;
+            }
+            let signal = opts
+                .stop
+                .as_ref()
+                .map_or(0, |s| s.load(std::sync::atomic::Ordering::Relaxed));
+            return Err(RunError::Interrupted {
+                signal,
+                sigma3_mpa: s3.mpa(),
+                dir,
+            });
+        }
         if let Err(reason) = integrity(scene, &t.output.summary) {
             if let Some(d) = &dir {
                 crate::output::run_files::write_failed_test(d, scene, &specimen.pack, &t, &reason)?;
@@ -395,7 +420,16 @@ pub fn run_test(
         (None, _) => None,
     };
     let track_energy = mcap.is_some();
-    let mut obs = RunObservers { ae, mcap };
+    let stream = match dir {
+        Some(d) => Some(crate::output::stream::StreamFiles::create(d)?),
+        None => None,
+    };
+    let mut obs = RunObservers {
+        ae,
+        mcap,
+        stop: opts.stop.clone(),
+        stream,
+    };
     let on_event = opts.on_event.clone();
     let progress = move |stage: &str, strain: f64, q: f64, nt: usize, ns: usize, frac: f64| {
         if let Some(f) = &on_event {
@@ -421,7 +455,15 @@ pub fn run_test(
         &mut obs,
         track_energy,
     )?;
-    let RunObservers { ae, mut mcap } = obs;
+    let RunObservers {
+        ae,
+        mut mcap,
+        stream,
+        ..
+    } = obs;
+    if let Some(st) = stream {
+        st.finish()?;
+    }
     let s = &out.summary;
     let ae = ae.map(|a| {
         let wall = a.wall_time_s;

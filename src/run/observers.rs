@@ -3,6 +3,7 @@
 use crate::ae::AeMonitor;
 use crate::engine::membrane::Membrane;
 use crate::engine::Engine;
+use crate::output::stream::StreamFiles;
 use crate::output::McapObserver;
 use crate::procedure::triaxial::{Observer, Record};
 
@@ -34,6 +35,10 @@ impl Observer for AeObserver {
 pub struct RunObservers {
     pub ae: Option<AeObserver>,
     pub mcap: Option<McapObserver>,
+    /// Set (to the signal's number) to stop the test at the next step.
+    pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
+    /// The streamed CSV files (a run with an output folder).
+    pub stream: Option<StreamFiles>,
 }
 
 impl Observer for RunObservers {
@@ -44,8 +49,14 @@ impl Observer for RunObservers {
         if let Some(m) = self.mcap.as_mut() {
             m.on_step(e);
         }
+        if let Some(s) = self.stream.as_mut() {
+            s.on_step(e, strain);
+        }
     }
     fn on_record(&mut self, e: &Engine, membrane: Option<&Membrane>, r: &Record) {
+        if let Some(s) = self.stream.as_mut() {
+            s.on_record(r);
+        }
         if let Some(m) = self.mcap.as_mut() {
             let closed = self
                 .ae
@@ -53,5 +64,10 @@ impl Observer for RunObservers {
                 .map_or(&[][..], |a| a.monitor.closed_events());
             m.on_record(e, membrane, r, closed);
         }
+    }
+    fn stop_requested(&self) -> bool {
+        self.stop
+            .as_ref()
+            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed) != 0)
     }
 }

@@ -17,6 +17,25 @@ struct CachedPack {
     report: PackReport,
     /// x, y, z, r [m] per sphere.
     spheres: Vec<[f64; 4]>,
+    /// [`checksum`] of the key and the spheres: a file whose numbers were changed (a bad disk, a
+    /// partial copy that still parses) is detected and rebuilt, never trusted.
+    checksum: String,
+}
+
+/// FNV-1a 64-bit over the key and the bits of every sphere's numbers.
+fn checksum(key: &str, spheres: &[[f64; 4]]) -> String {
+    let mut h: u64 = 0xcbf29ce484222325;
+    let mut eat = |b: u8| {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x100000001b3);
+    };
+    key.bytes().for_each(&mut eat);
+    for s in spheres {
+        for v in s {
+            v.to_bits().to_le_bytes().into_iter().for_each(&mut eat);
+        }
+    }
+    format!("{h:016x}")
 }
 
 /// FNV-1a 64-bit hash of the spec's JSON: stable across runs and platforms.
@@ -47,25 +66,36 @@ pub fn cached_pack(
 ) -> Result<(Particles, PackReport, bool), anyhow::Error> {
     let path = cache_path(dir, spec);
     if let Ok(text) = std::fs::read_to_string(&path) {
-        if let Ok(c) = serde_json::from_str::<CachedPack>(&text) {
-            if c.version == PACK_VERSION && c.key == pack_key(spec) {
+        match serde_json::from_str::<CachedPack>(&text) {
+            Ok(c)
+                if c.version == PACK_VERSION
+                    && c.key == pack_key(spec)
+                    && c.checksum == checksum(&c.key, &c.spheres) =>
+            {
                 let mut p = Particles::new();
                 for s in &c.spheres {
                     p.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
                 }
                 return Ok((p, c.report, true));
             }
+            _ => log::warn!(
+                "pack cache {} is stale, truncated or corrupted (version, key or checksum): packing again",
+                path.display()
+            ),
         }
     }
     let (p, report): (Particles, PackReport) = cylinder_pack(spec, threads)
         .map_err(|e: EngineError| anyhow::anyhow!("packing failed: {e}"))?;
+    let spheres: Vec<[f64; 4]> = (0..p.len())
+        .map(|i| [p.pos[i].x, p.pos[i].y, p.pos[i].z, p.radius[i]])
+        .collect();
+    let key = pack_key(spec);
     let c = CachedPack {
         version: PACK_VERSION,
-        key: pack_key(spec),
+        checksum: checksum(&key, &spheres),
+        key,
         report,
-        spheres: (0..p.len())
-            .map(|i| [p.pos[i].x, p.pos[i].y, p.pos[i].z, p.radius[i]])
-            .collect(),
+        spheres,
     };
     std::fs::create_dir_all(dir)?;
     // a name of this process and call: two runs packing the same spec at once do not share it
