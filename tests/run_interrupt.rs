@@ -1,0 +1,188 @@
+//! Runs that survive interruption: SIGTERM stops a test at the next step and writes what it has
+//! (exit 143, `"interrupted": true`), SIGKILL leaves the streamed CSV files readable up to their
+//! last flush, and a run folder holding another run's outputs is refused without `--force`.
+//! (CI also reads the partial files of a real run with the Python `mcap` and `csv` readers.)
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command};
+use std::time::{Duration, Instant};
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("demae-int-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// A small, slow scene: φ24×40 mm, R_min 1.5 mm (~250 spheres), platens at 1 mm/s (a test of
+/// some tens of thousands of steps), a record every 10 steps.
+fn slow_scene(dir: &Path, velocity_mm_s: &str) -> PathBuf {
+    let root = env!("CARGO_MANIFEST_DIR");
+    let text = std::fs::read_to_string(format!(
+        "{root}/specimens/argillaceous-sandstone-table2.toml"
+    ))
+    .unwrap()
+    .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
+    .replace("height_mm = 100.0", "height_mm = 40.0")
+    .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+    .replace("record_every = 50", "record_every = 10")
+    .replace(
+        "platen_velocity_mm_s = 20.0",
+        &format!("platen_velocity_mm_s = {velocity_mm_s}"),
+    )
+    .replace(
+        "results_csv = \"argillaceous-sandstone.lab.csv\"",
+        &format!("results_csv = \"{root}/specimens/argillaceous-sandstone.lab.csv\""),
+    )
+    .replace(
+        "array = \"../sensors/paper-six.toml\"",
+        &format!("array = \"{root}/sensors/paper-six.toml\""),
+    );
+    assert!(text.contains(&format!("platen_velocity_mm_s = {velocity_mm_s}")));
+    let p = dir.join(format!("slow-{velocity_mm_s}.toml"));
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+fn start(scene: &Path, out: &Path, cache: &Path, extra: &[&str]) -> Child {
+    Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(scene)
+        .args(["--quiet", "--out"])
+        .arg(out)
+        .arg("--cache")
+        .arg(cache)
+        .args(extra)
+        .spawn()
+        .unwrap()
+}
+
+/// Data rows of a streamed stress_strain.csv (0 if it is not there yet).
+fn rows(out: &Path) -> usize {
+    std::fs::read_to_string(out.join("stress_strain.csv"))
+        .map_or(0, |t| t.lines().count().saturating_sub(1))
+}
+
+/// Wait until the streamed file has `n` rows (the loading stage is under way and streamed).
+fn wait_rows(child: &mut Child, out: &Path, n: usize) {
+    let t0 = Instant::now();
+    while rows(out) < n {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was interrupted"
+        );
+        assert!(
+            t0.elapsed() < Duration::from_secs(600),
+            "no rows streamed in 10 minutes"
+        );
+        std::thread::sleep(Duration::from_millis(100));
+    }
+}
+
+fn signal(child: &Child, sig: &str) {
+    let st = Command::new("kill")
+        .arg(sig)
+        .arg(child.id().to_string())
+        .status()
+        .unwrap();
+    assert!(st.success());
+}
+
+/// Every line of a CSV file has the header's number of fields, and the numbers parse.
+fn check_csv(path: &Path) -> usize {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let n = lines.next().unwrap().split(',').count();
+    let mut k = 0;
+    for l in lines {
+        let f: Vec<&str> = l.split(',').collect();
+        assert_eq!(f.len(), n, "{}: a broken row: {l}", path.display());
+        assert!(f[1].parse::<f64>().is_ok(), "{l}");
+        k += 1;
+    }
+    k
+}
+
+/// SIGTERM in the loading stage: exit 143, every file written, the summary says interrupted
+/// (stage and step), the stress–strain file holds at least the rows streamed before the signal.
+#[test]
+fn sigterm_stops_gracefully_and_writes_everything() {
+    let d = tmp("term");
+    let scene = slow_scene(&d, "1.0");
+    let out = d.join("run");
+    let mut child = start(&scene, &out, &d.join("cache"), &[]);
+    wait_rows(&mut child, &out, 30);
+    let seen = rows(&out);
+    signal(&child, "-TERM");
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), Some(143), "exit status {st:?}");
+    let s: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["interrupted"], true);
+    assert_eq!(s["interrupted_stage"], "loading");
+    assert_eq!(s["test"]["stop_reason"], "interrupted");
+    assert!(s["interrupted_at_step"].as_u64().unwrap() > 0);
+    for f in [
+        "stress_strain.csv",
+        "cracks.csv",
+        "events.csv",
+        "hits.csv",
+        "located.csv",
+        "stress_strain.png",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    assert!(check_csv(&out.join("stress_strain.csv")) >= seen);
+    check_csv(&out.join("cracks.csv"));
+}
+
+/// SIGKILL (no chance to write anything at the end): the streamed files are readable, row by
+/// row, up to their last flush (at most 2 s old), and there is no summary.json.
+#[test]
+fn sigkill_leaves_readable_streamed_files() {
+    let d = tmp("kill");
+    let scene = slow_scene(&d, "1.0");
+    let out = d.join("run");
+    let mut child = start(&scene, &out, &d.join("cache"), &[]);
+    wait_rows(&mut child, &out, 30);
+    signal(&child, "-KILL");
+    let st = child.wait().unwrap();
+    assert_eq!(st.code(), None, "killed by a signal");
+    assert!(check_csv(&out.join("stress_strain.csv")) >= 30);
+    check_csv(&out.join("cracks.csv"));
+    assert!(!out.join("summary.json").exists());
+}
+
+/// No silent mixing: another scene into a folder with outputs is refused (naming --force), the
+/// same scene again is not, and --force replaces.
+#[test]
+fn a_folder_with_another_runs_outputs_is_refused() {
+    let d = tmp("mix");
+    let a = slow_scene(&d, "40.0");
+    let b = slow_scene(&d, "50.0");
+    let out = d.join("run");
+    let cache = d.join("cache");
+    assert!(start(&a, &out, &cache, &[]).wait().unwrap().success());
+    assert!(
+        start(&a, &out, &cache, &[]).wait().unwrap().success(),
+        "the same run again"
+    );
+    let o = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(&b)
+        .args(["--quiet", "--out"])
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--force") && err.contains("another run"),
+        "{err}"
+    );
+    assert!(start(&b, &out, &cache, &["--force"])
+        .wait()
+        .unwrap()
+        .success());
+}
