@@ -49,7 +49,10 @@
 //!    [`fit_jacobian`]): unlike Broyden's rank-one update it uses every run, so a noisy or
 //!    far step cannot spoil what the others established;
 //! 3. Newton steps `J·Δx = −r` (least squares, least norm in scaled parameters through the SVD)
-//!    from the best point, at most `trust` design perturbations long (the trust radius, doubled
+//!    from the best point; once every target is within twice its tolerance ([`BAND_MODE`]),
+//!    steps that minimise the worst target's predicted distance from its band instead
+//!    ([`band_step`]: every target of the convergence test, each over its tolerance, the Newton
+//!    step among the candidates), judged by that distance ([`Tolerances::band_score`]); steps at most `trust` design perturbations long (the trust radius, doubled
 //!    after a better point, halved after a worse one), each parameter clamped to ×2 (÷2) per
 //!    step for the positive parameters and ±15° for φ̄, then to the physical bounds (moduli and
 //!    strengths > 0, c̄/σ̄c in [0.3, 5], φ̄ in [0, 60°]), a parameter pushed through its bound
@@ -495,6 +498,27 @@ impl Tolerances {
             && r[10] <= self.nu
     }
 
+    /// The worst target over its tolerance: ≤ 1 exactly when [`Tolerances::met`]. The ratio's
+    /// smallest and largest entries are measured from the band's centre (in ln) over half its
+    /// width. The measure the steps' predictions are judged by ([`band_step`]).
+    pub fn band_score(&self, r: &Residuals) -> f64 {
+        let (lo, hi) = (self.ratio_band.0.ln(), self.ratio_band.1.ln());
+        let (c, h) = (0.5 * (lo + hi), 0.5 * (hi - lo));
+        [
+            r[0].abs() / self.e,
+            r[1].abs() / self.q_level,
+            r[2].abs() / self.slope,
+            r[5].abs() / self.nu,
+            r[6] / self.per_pressure,
+            r[7] / self.per_pressure,
+            r[10] / self.nu,
+            (r[9] - c) / h,
+            (c - r[8]) / h,
+        ]
+        .into_iter()
+        .fold(f64::NEG_INFINITY, f64::max)
+    }
+
     /// Σ (r_i / tolerance_i)² over the stepped residuals and the worst q, E and ν: the measure
     /// the iteration lowers. The ratio level is measured from the band's centre (in ln) over half
     /// its width, the trend over the whole width (a trend that wide leaves no room for the level).
@@ -698,6 +722,105 @@ pub fn newton_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method, radius
     }
 }
 
+/// The parameters `x + dz·S` clamped as a step is: ×2 (÷2) for a relative parameter, ±
+/// `max_absolute_step` for an absolute one, then to the physical bounds.
+fn clamped(x: &Vector, dz: &SVector<f64, N>, scale: &Vector, m: &Method) -> Vector {
+    std::array::from_fn(|k| {
+        let mut v = x[k] + dz[k] * scale[k];
+        v = if m.absolute[k] {
+            v.clamp(x[k] - m.max_absolute_step, x[k] + m.max_absolute_step)
+        } else {
+            v.clamp(x[k] / 2.0, x[k] * 2.0)
+        };
+        if !v.is_finite() {
+            v = x[k];
+        }
+        v.clamp(m.bounds[k].0, m.bounds[k].1)
+    })
+}
+
+/// Below this [`Tolerances::band_score`] (every target within twice its tolerance) the
+/// iteration takes [`band_step`]s and judges them by the band score.
+pub const BAND_MODE: f64 = 2.0;
+
+/// The predicted band score a [`band_step`] aims at: 0.8, a fifth of every tolerance kept for
+/// the response surface's error.
+pub const BAND_TARGET: f64 = 0.8;
+
+/// The step that the response surface predicts to bring every target into its band: the
+/// shortest step (in scaled parameters) whose predicted [`Tolerances::band_score`] of r + J·Δx
+/// is at most [`BAND_TARGET`], or, if no step in the trust region reaches that, the one of the
+/// lowest predicted score; at most `radius` long, clamped as the Newton step, the Newton step
+/// among the candidates. The search is a fixed, seeded sample of 4,000 points in the region
+/// (uniform directions, radii with the density of a 6-ball), then 200 refinements around the
+/// best one, so it is deterministic. Where the Newton step solves the stepped levels in least
+/// squares, this one looks at every target the convergence test looks at, the worst pressure's
+/// q, E and ν and both ends of the ratio's band among them: the one that found the calibrated
+/// scene (the Newton steps stalled with the ratio's rise with σ3 out of the band).
+pub fn band_step(x: &Vector, r: &Residuals, jac: &Jacobian, m: &Method, radius: f64) -> Vector {
+    use rand::SeedableRng;
+    use rand_distr::{Distribution, StandardNormal, Uniform};
+    let scale = scales(x, m);
+    let predict = |xn: &Vector| -> f64 {
+        let mut rn = *r;
+        for (i, row) in jac.iter().enumerate() {
+            rn[i] += (0..N).map(|k| row[k] * (xn[k] - x[k])).sum::<f64>();
+        }
+        m.tolerances.band_score(&rn)
+    };
+    let length = |xn: &Vector| -> f64 {
+        (0..N)
+            .map(|k| ((xn[k] - x[k]) / scale[k]).powi(2))
+            .sum::<f64>()
+            .sqrt()
+    };
+    // the order of preference: predicted inside the band with a margin (score ≤ BAND_TARGET),
+    // the shortest such step; else the lowest predicted score
+    let key = |xn: &Vector| -> (bool, f64) {
+        let p = predict(xn);
+        if p <= BAND_TARGET {
+            (true, length(xn))
+        } else {
+            (false, p)
+        }
+    };
+    let better = |a: (bool, f64), b: (bool, f64)| (a.0 && !b.0) || (a.0 == b.0 && a.1 < b.1);
+    let newton = newton_step(x, r, jac, m, radius);
+    let mut best = (key(&newton), newton);
+    let mut rng = rand::rngs::Xoshiro256PlusPlus::seed_from_u64(0xba9d);
+    let unit = Uniform::new(0.0f64, 1.0).expect("a valid range");
+    let sample = |rng: &mut rand::rngs::Xoshiro256PlusPlus, len: f64| -> SVector<f64, N> {
+        let d = SVector::<f64, N>::from_fn(|_, _| StandardNormal.sample(rng));
+        d / d.norm().max(1e-300) * len
+    };
+    let r_max = if radius.is_finite() { radius } else { 4.0 };
+    for _ in 0..4000 {
+        let len = r_max * unit.sample(&mut rng).powf(1.0 / N as f64);
+        let xn = clamped(x, &sample(&mut rng, len), &scale, m);
+        let k = key(&xn);
+        if better(k, best.0) {
+            best = (k, xn);
+        }
+    }
+    let mut spread = 0.25 * r_max;
+    for _ in 0..200 {
+        let z0 = SVector::<f64, N>::from_fn(|k, _| (best.1[k] - x[k]) / scale[k]);
+        let len = spread * unit.sample(&mut rng);
+        let mut z = z0 + sample(&mut rng, len);
+        if z.norm() > r_max {
+            z *= r_max / z.norm();
+        }
+        let xn = clamped(x, &z, &scale, m);
+        let k = key(&xn);
+        if better(k, best.0) {
+            best = (k, xn);
+        } else {
+            spread = (spread * 0.98).max(1e-3 * r_max);
+        }
+    }
+    best.1
+}
+
 /// The local linear response surface through the evaluated points `pts` around `pts[centre]`:
 /// each row of J minimises Σ_p w_p (r_p − r_c − J·(x_p − x_c))² + λ |(J − J₀)·S|², in scaled
 /// coordinates z = (x − x_c)/S (S = [`scales`] at x_c), with w_p = 1/(1 + |z_p|²/4) (the
@@ -838,7 +961,15 @@ where
         return Ok(out);
     }
     for it in 1..=m.max_iterations {
-        let xn = newton_step(&x, &r, &jac, m, radius);
+        // near the band (every target within BAND_MODE × its tolerance) the band step and the
+        // band score; farther out the Newton step on the levels and the scaled norm, which
+        // lead there more surely (a minimax on a linear surface far from its validity wanders)
+        let near = tol.band_score(&r) <= BAND_MODE;
+        let xn = if near {
+            band_step(&x, &r, &jac, m, radius)
+        } else {
+            newton_step(&x, &r, &jac, m, radius)
+        };
         let p = Point {
             iteration: it,
             label: format!("it{it}"),
@@ -857,7 +988,12 @@ where
             r: rn,
             converged: conv,
         });
-        if tol.scaled_norm(&rn) < tol.scaled_norm(&r) || conv {
+        let better = if near {
+            tol.band_score(&rn) < tol.band_score(&r)
+        } else {
+            tol.scaled_norm(&rn) < tol.scaled_norm(&r)
+        };
+        if better || conv {
             x = xn;
             r = rn;
             radius = (2.0 * radius).min(m.trust.1);
