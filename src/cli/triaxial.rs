@@ -229,14 +229,14 @@ fn claim_folder(out: &std::path::Path, scene: &Scene, force: bool) -> anyhow::Re
     }
     let hash = format!("{h:016x}");
     let marker = out.join(MARKER);
-    let outputs = std::fs::read_dir(out).map_or(false, |d| {
+    let outputs = std::fs::read_dir(out).is_ok_and(|d| {
         d.flatten().any(|e| {
             let n = e.file_name().to_string_lossy().to_string();
             n == "summary.json"
                 || n == "failed.json"
                 || n == "stress_strain.csv"
                 || n == "table.md"
-                || n.starts_with("cp")
+                || (n.starts_with("cp") && n[2..].starts_with(|c: char| c.is_ascii_digit()))
         })
     });
     if outputs && !force {
