@@ -186,3 +186,102 @@ fn a_folder_with_another_runs_outputs_is_refused() {
         .unwrap()
         .success());
 }
+
+/// `summary.json` without what depends on the machine (wall times).
+fn summary_without_times(path: &Path) -> serde_json::Value {
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+    v["test"]["wall_time_s"] = serde_json::Value::Null;
+    if v.get("ae").is_some() {
+        v["ae"]["wall_time_fraction"] = serde_json::Value::Null;
+    }
+    if v.get("pack").is_some() {
+        v["pack"]["wall_time_s"] = serde_json::Value::Null;
+    }
+    v
+}
+
+/// A two-pressure run stopped by SIGTERM during its second test and resumed (`--resume`) gives
+/// the outputs of an uninterrupted run: the first test is kept (not run again), the second runs
+/// from its start, and every CSV file and the table are byte-identical, the summaries equal but
+/// for wall times.
+#[test]
+fn an_interrupted_run_resumes_to_the_same_outputs() {
+    let d = tmp("resume");
+    let scene = slow_scene(&d, "5.0");
+    let cache = d.join("cache");
+    let two = ["--confining-mpa", "1,2"];
+    let reference = d.join("reference");
+    assert!(start(&scene, &reference, &cache, &two)
+        .wait()
+        .unwrap()
+        .success());
+
+    let out = d.join("run");
+    let mut child = start(&scene, &out, &cache, &two);
+    wait_rows(&mut child, &out.join("cp2"), 5);
+    let first = std::fs::metadata(out.join("cp1/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    signal(&child, "-TERM");
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    assert_eq!(
+        summary_without_times(&out.join("cp2/summary.json"))["interrupted"],
+        true
+    );
+
+    let st = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(&scene)
+        .args(two)
+        .args(["--quiet", "--resume"])
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let again = std::fs::metadata(out.join("cp1/summary.json"))
+        .unwrap()
+        .modified()
+        .unwrap();
+    assert_eq!(first, again, "the finished test was kept, not run again");
+    for p in ["cp1", "cp2"] {
+        for f in [
+            "stress_strain.csv",
+            "cracks.csv",
+            "events.csv",
+            "hits.csv",
+            "located.csv",
+        ] {
+            let a = std::fs::read(reference.join(p).join(f)).unwrap();
+            let b = std::fs::read(out.join(p).join(f)).unwrap();
+            assert!(a == b, "{p}/{f} differs from the uninterrupted run's");
+        }
+        assert_eq!(
+            summary_without_times(&reference.join(p).join("summary.json")),
+            summary_without_times(&out.join(p).join("summary.json")),
+            "{p}/summary.json"
+        );
+    }
+    assert_eq!(
+        std::fs::read(reference.join("table.csv")).unwrap(),
+        std::fs::read(out.join("table.csv")).unwrap()
+    );
+
+    // resuming with another scene is refused
+    let other = slow_scene(&d, "6.0");
+    let o = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(&other)
+        .args(two)
+        .args(["--quiet", "--resume"])
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
+}

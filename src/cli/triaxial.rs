@@ -42,8 +42,12 @@ pub struct TriaxialArgs {
     pub quiet: bool,
     /// Run into an --out folder that holds another run's outputs (a different scene or
     /// settings), replacing them; without it such a folder is refused (no silent mixing).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "resume")]
     pub force: bool,
+    /// Continue a stopped or killed run in DIR (same scene and settings, as its folder's marker
+    /// says): the pressures it finished are kept, the others run from their start.
+    #[arg(long, value_name = "DIR", conflicts_with = "out")]
+    pub resume: Option<PathBuf>,
     /// Also write run.mcap for Foxglove (3D specimen, cracks, AE events, membrane, plots).
     #[arg(long)]
     pub mcap: bool,
@@ -102,7 +106,8 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     if a.threads == Some(0) {
         bail!("--threads = 0: at least one thread is needed");
     }
-    claim_folder(&a.out, &scene, a.force)?;
+    let out = a.resume.clone().unwrap_or_else(|| a.out.clone());
+    claim_folder(&out, &scene, a.force, a.resume.is_some())?;
     let bar = Arc::new(Mutex::new(None::<ProgressBar>));
     let quiet = a.quiet;
     let on_event = {
@@ -112,10 +117,11 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     let opts = RunOptions {
         threads: a.threads,
         cache: Some(a.cache.clone()),
-        out: Some(a.out.clone()),
+        out: Some(out.clone()),
         on_event: Some(Arc::new(on_event)),
         max_spheres: Some(a.max_spheres),
         stop: Some(graceful_stop()?),
+        resume: a.resume.is_some(),
     };
     let results = run_triaxial(&scene, &opts);
     if let Some(b) = bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
@@ -124,7 +130,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     let results = results?;
     if let Some(md) = &results.table_md {
         eprintln!("{md}");
-        eprintln!("report: {}", a.out.join("report.html").display());
+        eprintln!("report: {}", out.join("report.html").display());
     }
     Ok(())
 }
@@ -146,6 +152,11 @@ fn on_event(ev: &RunEvent, quiet: bool, bar: &Mutex<Option<ProgressBar>>) {
     }
     let mut bar = bar.lock().unwrap_or_else(|e| e.into_inner());
     match ev {
+        RunEvent::Kept { confining, dir } => eprintln!(
+            "σ3 {} MPa: finished before, kept ({})",
+            confining.mpa(),
+            dir.display()
+        ),
         RunEvent::Specimen(sp) => eprintln!(
             "specimen: {} spheres, {} bonds, porosity {:.3} ({} in {:.1} s)",
             sp.particles.len(),
@@ -220,7 +231,12 @@ const MARKER: &str = ".demae-run.json";
 /// Make `out` this run's folder. A folder that holds another run's outputs (another scene or
 /// other settings, or outputs without a marker) is refused unless `force`; the same run again
 /// may overwrite its own outputs.
-fn claim_folder(out: &std::path::Path, scene: &Scene, force: bool) -> anyhow::Result<()> {
+fn claim_folder(
+    out: &std::path::Path,
+    scene: &Scene,
+    force: bool,
+    resume: bool,
+) -> anyhow::Result<()> {
     let json = serde_json::to_string(scene).context("encoding the scene")?;
     let mut h: u64 = 0xcbf29ce484222325;
     for b in json.bytes() {
@@ -239,11 +255,21 @@ fn claim_folder(out: &std::path::Path, scene: &Scene, force: bool) -> anyhow::Re
                 || (n.starts_with("cp") && n[2..].starts_with(|c: char| c.is_ascii_digit()))
         })
     });
+    let theirs = std::fs::read_to_string(&marker)
+        .ok()
+        .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        .and_then(|v| v["scene_hash"].as_str().map(str::to_string));
+    if resume && theirs.as_deref() != Some(hash.as_str()) {
+        bail!(
+            "--resume {}: {}; resume with the scene and settings the run was started with",
+            out.display(),
+            match theirs {
+                Some(_) => "the run there was started with another scene or other settings",
+                None => "no run of this version was started there",
+            }
+        );
+    }
     if outputs && !force {
-        let theirs = std::fs::read_to_string(&marker)
-            .ok()
-            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
-            .and_then(|v| v["scene_hash"].as_str().map(str::to_string));
         if theirs.as_deref() != Some(hash.as_str()) {
             bail!(
                 "--out {} holds the outputs of another run ({}); choose another --out, or add --force to replace them",

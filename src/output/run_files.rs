@@ -102,6 +102,39 @@ pub fn write_failed_test(
     Ok(())
 }
 
+/// One row of the four-pressure table: a test's figures and its AE summary, from a test just run
+/// or read back from the `summary.json` of one finished before (a resumed run).
+#[derive(Debug, Clone)]
+pub struct TableRow {
+    pub summary: crate::procedure::triaxial::TestSummary,
+    pub ae: Option<crate::ae::stats::AeSummary>,
+}
+
+impl TableRow {
+    pub fn of(t: &TestResults) -> TableRow {
+        TableRow {
+            summary: t.output.summary.clone(),
+            ae: t.ae.as_ref().map(|a| a.summary.clone()),
+        }
+    }
+
+    /// The row of the finished test whose `summary.json` is in `dir`; `None` when there is none,
+    /// it does not read, or the test was interrupted (a resumed run runs it again).
+    pub fn finished_in(dir: &Path) -> Option<TableRow> {
+        let text = std::fs::read_to_string(dir.join("summary.json")).ok()?;
+        let v: serde_json::Value = serde_json::from_str(&text).ok()?;
+        if v.get("interrupted").is_some_and(|i| i == true) {
+            return None;
+        }
+        let summary = serde_json::from_value(v.get("test")?.clone()).ok()?;
+        let ae = match v.get("ae") {
+            Some(a) => Some(serde_json::from_value(a.clone()).ok()?),
+            None => None,
+        };
+        Some(TableRow { summary, ae })
+    }
+}
+
 /// `summary.json`: the scene, the seed, the pack, the test's figures, and one object per
 /// observer that ran (`ae`, `sensors`, `mcap`).
 pub fn summary_json(
@@ -302,14 +335,14 @@ fn plot_located_one(
 /// its lab results) and the paper's DEM-AE findings.
 pub fn write_table(
     out: &Path,
-    tests: &[TestResults],
+    tests: &[TableRow],
     lab: Option<&LabResults>,
 ) -> Result<String, OutputError> {
     let mut csv = String::from("sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,mw_2d_min,mw_2d_max,mw_2d_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct\n");
     let mut md = String::from("| σ3 (MPa) | q_peak (MPa) | E (GPa) | ν | cracks T/S | paper q_peak | paper E | paper ν | AE events | single-crack % | largest | Mw range | Mw mode | 2D-equiv. Mw range | 2D-equiv. mode | before ½ peak % | by peak % | after peak % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for t in tests {
-        let r = &t.output.summary;
-        let paper = lab.and_then(|l| l.means_at(t.confining));
+        let r = &t.summary;
+        let paper = lab.and_then(|l| l.means_at(crate::units::Stress::from_mpa(r.confining_mpa)));
         let (pq, pe, pn) = paper.map_or((String::new(), String::new(), String::new()), |p| {
             (
                 format!("{:.2}", p.q_peak_mpa),
@@ -325,8 +358,7 @@ pub fn write_table(
                 .unwrap_or_default()
         };
         let (n, single, largest, mwmin, mwmax, mode, m2, before, by, after) = match &t.ae {
-            Some(ae) => {
-                let a = &ae.summary;
+            Some(a) => {
                 let mode = mode_of(&a.magnitude_histogram);
                 let m2 = [
                     f(a.mw_2d_min, 2),

@@ -57,8 +57,8 @@ pub struct CrackRow {
     pub axial_strain: f64,
 }
 
-/// The figures of one test.
-#[derive(Debug, Clone, Serialize)]
+/// The figures of one test (read back from `summary.json` by a resumed run).
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
 pub struct TestSummary {
     pub confining_mpa: f64,
     pub particles: usize,

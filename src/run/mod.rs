@@ -57,6 +57,10 @@ pub struct RunOptions {
     /// `"interrupted": true`, no further pressure starts, and the run returns
     /// [`RunError::Interrupted`].
     pub stop: Option<Arc<std::sync::atomic::AtomicUsize>>,
+    /// Resume a run in `out`: a pressure whose folder holds a finished test's `summary.json` is
+    /// kept and skipped; the others run (again) from their start. The caller makes sure the
+    /// folder is this scene's.
+    pub resume: bool,
 }
 
 /// The default size guard: 2,000,000 spheres (the engine's flat arrays, neighbour and bond
@@ -95,6 +99,8 @@ pub enum RunEvent<'a> {
         shear: usize,
         fraction: f64,
     },
+    /// A resumed run kept the finished test in `dir`.
+    Kept { confining: Stress, dir: &'a Path },
     /// A test finished (and its files, if any, are written in `dir`).
     TestDone {
         results: &'a TestResults,
@@ -183,6 +189,7 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
     emit(opts, &RunEvent::Specimen(&specimen));
     let several = scene.confining.len() > 1;
     let mut tests = Vec::new();
+    let mut rows = Vec::new();
     for &s3 in &scene.confining {
         let dir = opts.out.as_ref().map(|o| {
             if several {
@@ -196,6 +203,19 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
                 path: d.clone(),
                 source,
             })?;
+            if opts.resume {
+                if let Some(row) = crate::output::run_files::TableRow::finished_in(d) {
+                    emit(
+                        opts,
+                        &RunEvent::Kept {
+                            confining: s3,
+                            dir: d,
+                        },
+                    );
+                    rows.push(row);
+                    continue;
+                }
+            }
         }
         let t = run_test(scene, &specimen, s3, opts, dir.as_deref())?;
         if t.output.summary.interrupted {
@@ -232,12 +252,13 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
                 dir: dir.as_deref(),
             },
         );
+        rows.push(crate::output::run_files::TableRow::of(&t));
         tests.push(t);
     }
     let table_md = match (&opts.out, several) {
         (Some(o), true) => Some(crate::output::run_files::write_table(
             o,
-            &tests,
+            &rows,
             scene.lab.as_ref(),
         )?),
         _ => None,
