@@ -269,17 +269,15 @@ fn claim_folder(
             }
         );
     }
-    if outputs && !force {
-        if theirs.as_deref() != Some(hash.as_str()) {
-            bail!(
-                "--out {} holds the outputs of another run ({}); choose another --out, or add --force to replace them",
-                out.display(),
-                match theirs {
-                    Some(_) => "another scene or other settings",
-                    None => "not marked as a demae run of this version",
-                }
-            );
-        }
+    if outputs && !force && theirs.as_deref() != Some(hash.as_str()) {
+        bail!(
+            "--out {} holds the outputs of another run ({}); choose another --out, or add --force to replace them",
+            out.display(),
+            match theirs {
+                Some(_) => "another scene or other settings",
+                None => "not marked as a demae run of this version",
+            }
+        );
     }
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create run folder {}", out.display()))?;
