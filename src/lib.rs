@@ -20,6 +20,7 @@ pub mod ae;
 pub mod analysis;
 pub mod calibrate;
 pub mod engine;
+pub mod hash;
 pub mod output;
 pub mod procedure;
 pub mod run;

@@ -248,6 +248,12 @@ fn fit_velocity_of(
     } else {
         FitModel::Isotropic
     };
+    if let (FitModel::Isotropic, Some(v)) = (model, args.vp_vertical_m_s) {
+        anyhow::bail!(
+            "--fit-velocity isotropic with --vp-vertical-m-s {v}: an isotropic fit has one speed; \
+             use --fit-velocity elliptical to fit both, or leave out --vp-vertical-m-s"
+        );
+    }
     let events: Vec<Vec<Observation>> = groups
         .iter()
         .map(|(_, h)| {

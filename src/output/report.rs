@@ -105,6 +105,9 @@ struct SceneEcho {
 
 #[derive(Debug, Deserialize)]
 struct SummaryFile {
+    /// A test stopped by a signal: not a result, left out of the report.
+    #[serde(default)]
+    interrupted: bool,
     test: TestFigures,
     ae: Option<AeFigures>,
     scene: Option<SceneEcho>,
@@ -201,6 +204,9 @@ pub fn read_run(dir: &Path, lab: Option<&Path>) -> Result<RunReport, OutputError
     let mut echo: Option<LabEcho> = None;
     for d in test_dirs(dir)? {
         let s = read_summary(&d.join("summary.json"))?;
+        if s.interrupted {
+            continue;
+        }
         if echo.is_none() {
             echo = s.scene.and_then(|s| s.lab);
         }
@@ -211,6 +217,12 @@ pub fn read_run(dir: &Path, lab: Option<&Path>) -> Result<RunReport, OutputError
             ae: s.ae,
             curve,
         });
+    }
+    if tests.is_empty() {
+        return Err(read_err(
+            dir,
+            "every test in the folder was interrupted (summary.json: \"interrupted\": true): no result to report",
+        ));
     }
     tests.sort_by(|a, b| a.test.confining_mpa.total_cmp(&b.test.confining_mpa));
     let (lab, lab_source) = match (lab, echo) {

@@ -106,6 +106,12 @@ pub enum ArrayError {
     TooFewSensors { found: usize },
     #[error("sensor #{index}: field `id` is empty")]
     EmptyId { index: usize },
+    #[error("sensor #{index}: field `id` = {id:?} holds {character:?}, which the CSV files and the lists of rejected picks use as separators")]
+    IdCharacter {
+        index: usize,
+        id: String,
+        character: char,
+    },
     #[error("duplicate sensor id `{id}` (sensors #{first} and #{second})")]
     DuplicateId {
         id: String,
@@ -217,6 +223,13 @@ impl SensorArray {
             let index1 = index + 1;
             if s.id.trim().is_empty() {
                 return Err(ArrayError::EmptyId { index: index1 });
+            }
+            if let Some(c) = s.id.chars().find(|c| ",;:\"\n\r".contains(*c)) {
+                return Err(ArrayError::IdCharacter {
+                    index: index1,
+                    id: s.id.clone(),
+                    character: c,
+                });
             }
             if let Some(&first) = seen.get(&s.id) {
                 return Err(ArrayError::DuplicateId {

@@ -744,10 +744,18 @@ impl Locator {
                 let x0 = pb.to_x(&chosen.3[0].m);
                 let apart = ell.map_or(0.0, |e| e.semi_axes_m[0]).max(MIN_ALTERNATIVE_M);
                 let chi0 = chosen.3[0].cost / (sigma_m * sigma_m);
+                // a rival subset counts only where it could be: in the specimen (within its own
+                // semi-axis), as for the second solution of [`Locator::alternative`]
                 let rival = passing.iter().skip(1).find_map(|t| {
                     let x = pb.to_x(&t.3[0].m);
                     let close = t.3[0].cost / (sigma_m * sigma_m) - chi0 <= chi2_quantile_999(1);
-                    ((x - x0).norm() > apart && close).then_some(x)
+                    if (x - x0).norm() <= apart || !close {
+                        return None;
+                    }
+                    let (_, ell) = self.covariance(pb, &t.2, &t.3[0]);
+                    let margin =
+                        self.config.outside_tolerance_m + ell.map_or(0.0, |e| e.semi_axes_m[0]);
+                    self.config.specimen.contains(&x, margin).then_some(x)
                 });
                 rej.extend(chosen.0.iter().map(|&(i, e)| record(i, e, chosen.1)));
                 return Some(Rescue {

@@ -187,7 +187,10 @@ fn joint_gauss_newton(
                 })
                 .collect();
             let c = total_cost(events, &trial, &trial_u);
-            if c.is_finite() && c <= cost * (1.0 + 1e-12) {
+            // T depends on u² only: a step through u = 0 would fit as well with the sign of a
+            // speed flipped, so the slownesses are kept positive
+            let positive = trial_u.iter().all(|&v| v > 0.0);
+            if positive && c.is_finite() && c <= cost * (1.0 + 1e-12) {
                 let rel = (du_full * t).norm() / u.norm();
                 u = trial_u;
                 st.copy_from_slice(&trial);
@@ -200,6 +203,8 @@ fn joint_gauss_newton(
             }
             t *= 0.5;
             if t < 1e-6 {
+                // no step along the Gauss–Newton direction lowers the cost: a minimum to
+                // rounding (the gradient there is at the level of the float error)
                 return Ok((u, n_red, cost, it));
             }
         }

@@ -24,18 +24,14 @@ struct CachedPack {
 
 /// FNV-1a 64-bit over the key and the bits of every sphere's numbers.
 fn checksum(key: &str, spheres: &[[f64; 4]]) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    let mut eat = |b: u8| {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    };
-    key.bytes().for_each(&mut eat);
+    let mut h = crate::hash::Fnv::default();
+    h.eat(key.as_bytes());
     for s in spheres {
         for v in s {
-            v.to_bits().to_le_bytes().into_iter().for_each(&mut eat);
+            h.eat(&v.to_bits().to_le_bytes());
         }
     }
-    format!("{h:016x}")
+    h.hex()
 }
 
 /// FNV-1a 64-bit hash of the spec's JSON: stable across runs and platforms.
@@ -44,12 +40,7 @@ fn pack_key(spec: &CylinderPackSpec) -> String {
         "v{PACK_VERSION}:{}",
         serde_json::to_string(spec).unwrap_or_default()
     );
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
+    crate::hash::fnv_hex(text.as_bytes())
 }
 
 pub fn cache_path(dir: &Path, spec: &CylinderPackSpec) -> PathBuf {
