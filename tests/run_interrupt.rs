@@ -2,8 +2,9 @@
 //! (exit 143, `"interrupted": true`), SIGKILL leaves the streamed CSV files readable up to their
 //! last flush, and a run folder holding another run's outputs is refused without `--force`.
 //! (CI also reads the partial files of a real run with the Python `mcap` and `csv` readers.)
+use std::io::BufRead;
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command};
+use std::process::{Child, Command, Stdio};
 use std::time::{Duration, Instant};
 
 fn tmp(name: &str) -> PathBuf {
@@ -202,9 +203,9 @@ fn summary_without_times(path: &Path) -> serde_json::Value {
 }
 
 /// A two-pressure run stopped by SIGTERM during its second test and resumed (`--resume`) gives
-/// the outputs of an uninterrupted run: the first test is kept (not run again), the second runs
-/// from its start, and every CSV file and the table are byte-identical, the summaries equal but
-/// for wall times.
+/// the outputs of an uninterrupted run: the first test is kept (not run again), the second goes
+/// on from the checkpoint the stop wrote (and removes it when it has finished), and every CSV
+/// file and the table are byte-identical, the summaries equal but for wall times.
 #[test]
 fn an_interrupted_run_resumes_to_the_same_outputs() {
     let d = tmp("resume");
@@ -230,6 +231,10 @@ fn an_interrupted_run_resumes_to_the_same_outputs() {
         summary_without_times(&out.join("cp2/summary.json"))["interrupted"],
         true
     );
+    assert!(
+        out.join("cp2/checkpoint.bin").exists(),
+        "a graceful stop writes a checkpoint"
+    );
 
     let st = Command::new(env!("CARGO_BIN_EXE_demae"))
         .arg("triaxial")
@@ -247,6 +252,7 @@ fn an_interrupted_run_resumes_to_the_same_outputs() {
         .modified()
         .unwrap();
     assert_eq!(first, again, "the finished test was kept, not run again");
+    assert!(!out.join("cp2/checkpoint.bin").exists());
     for p in ["cp1", "cp2"] {
         for f in [
             "stress_strain.csv",
@@ -284,4 +290,138 @@ fn an_interrupted_run_resumes_to_the_same_outputs() {
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("another scene"));
+}
+
+/// The CSV files a test writes, and its summary without wall times, are those of `reference`.
+fn same_outputs(reference: &Path, out: &Path) {
+    for f in [
+        "stress_strain.csv",
+        "cracks.csv",
+        "events.csv",
+        "hits.csv",
+        "located.csv",
+    ] {
+        let a = std::fs::read(reference.join(f)).unwrap();
+        let b = std::fs::read(out.join(f)).unwrap();
+        assert!(a == b, "{f} differs from the uninterrupted run's");
+    }
+    assert_eq!(
+        summary_without_times(&reference.join("summary.json")),
+        summary_without_times(&out.join("summary.json")),
+    );
+}
+
+fn resume(scene: &Path, out: &Path, cache: &Path) -> std::process::ExitStatus {
+    Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(scene)
+        .args(["--quiet", "--resume"])
+        .arg(out)
+        .arg("--cache")
+        .arg(cache)
+        .status()
+        .unwrap()
+}
+
+/// SIGKILL half way through loading, with periodic checkpoints (`--checkpoint-every-min 0.001`:
+/// every 60 ms, so that several are written before the kill): `--resume` goes on from the last
+/// one (the streamed files cut back to where they stood then) and every output is
+/// byte-identical to an uninterrupted run's, the summary equal but for wall times; the
+/// checkpoints themselves change nothing (the uninterrupted run writes none).
+#[test]
+fn a_killed_test_resumes_from_its_last_checkpoint() {
+    let d = tmp("ckpt-kill");
+    let scene = slow_scene(&d, "5.0");
+    let cache = d.join("cache");
+    let reference = d.join("reference");
+    assert!(start(&scene, &reference, &cache, &[])
+        .wait()
+        .unwrap()
+        .success());
+    let total = rows(&reference);
+    assert!(total > 20, "{total} records");
+    let out = d.join("run");
+    let mut child = start(&scene, &out, &cache, &["--checkpoint-every-min", "0.001"]);
+    wait_rows(&mut child, &out, total / 2);
+    signal(&child, "-KILL");
+    assert_eq!(child.wait().unwrap().code(), None);
+    assert!(out.join("checkpoint.bin").exists());
+    assert!(!out.join("summary.json").exists());
+    assert!(resume(&scene, &out, &cache).success());
+    same_outputs(&reference, &out);
+    assert!(!out.join("checkpoint.bin").exists());
+}
+
+/// SIGTERM during consolidation (a scene whose servo holds for 3,000 steps, so that it lasts):
+/// exit 143, the summary says the stage, nothing is lost (no record yet: the figures are NaN, no
+/// panic), and `--resume` goes on from the checkpoint of the stop to the outputs of an
+/// uninterrupted run. A truncated checkpoint is refused, naming the reason.
+#[test]
+fn a_test_stopped_in_consolidation_resumes_to_the_same_outputs() {
+    let d = tmp("ckpt-consol");
+    let text = std::fs::read_to_string(slow_scene(&d, "20.0"))
+        .unwrap()
+        .replace("hold_steps = 200 ", "hold_steps = 3000 ");
+    assert!(text.contains("hold_steps = 3000 "));
+    let scene = d.join("long-consolidation.toml");
+    std::fs::write(&scene, text).unwrap();
+    let cache = d.join("cache");
+    let reference = d.join("reference");
+    assert!(start(&scene, &reference, &cache, &[])
+        .wait()
+        .unwrap()
+        .success());
+    let out = d.join("run");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(&scene)
+        .arg("--out")
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .args(["--checkpoint-every-min", "0.0005"])
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut lines = std::io::BufReader::new(child.stderr.take().unwrap()).lines();
+    loop {
+        let l = lines.next().expect("the run ended").unwrap();
+        assert!(
+            !l.contains("checkpoint written (loading"),
+            "consolidation ended before its first checkpoint"
+        );
+        if l.contains("checkpoint written (consolidation") {
+            break;
+        }
+    }
+    signal(&child, "-TERM");
+    lines.for_each(drop);
+    assert_eq!(child.wait().unwrap().code(), Some(143));
+    let s = summary_without_times(&out.join("summary.json"));
+    assert_eq!(s["interrupted"], true);
+    assert_eq!(s["interrupted_stage"], "consolidation");
+    assert!(out.join("checkpoint.bin").exists());
+
+    // a truncated checkpoint: refused with the reason, and nothing is run
+    let good = std::fs::read(out.join("checkpoint.bin")).unwrap();
+    std::fs::write(out.join("checkpoint.bin"), &good[..good.len() / 2]).unwrap();
+    let o = Command::new(env!("CARGO_BIN_EXE_demae"))
+        .arg("triaxial")
+        .arg(&scene)
+        .args(["--quiet", "--resume"])
+        .arg(&out)
+        .arg("--cache")
+        .arg(&cache)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("checkpoint") && err.contains("unreadable"),
+        "{err}"
+    );
+    std::fs::write(out.join("checkpoint.bin"), &good).unwrap();
+
+    assert!(resume(&scene, &out, &cache).success());
+    same_outputs(&reference, &out);
 }

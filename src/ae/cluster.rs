@@ -60,7 +60,7 @@ use crate::engine::{CrackKind, Vec3};
 
 /// Force of one interaction on a source particle just before the event began (or, see the module
 /// doc, the earliest time the monitor could see it).
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Baseline {
     pub key: InteractionKey,
     pub other: u32,
@@ -69,7 +69,7 @@ pub(crate) struct Baseline {
 }
 
 /// A source particle of an event and its baseline (sorted by key).
-#[derive(Debug)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Source {
     pub particle: u32,
     pub baseline: Vec<Baseline>,
@@ -78,7 +78,7 @@ pub(crate) struct Source {
 }
 
 /// An event whose duration has not ended yet.
-#[derive(Debug)]
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
 pub(crate) struct OpenEvent {
     pub id: u64,
     pub start_time: f64,

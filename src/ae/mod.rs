@@ -75,5 +75,5 @@ pub use catalogue::{AeCatalogue, AeEvent};
 pub use config::{AeConfig, AeError, ShearWaveSpeed};
 pub use decompose::{decompose, decompose_eigenvalues, Decomposition};
 pub use moment::{moment_magnitude, MomentTensor, TensorComponents};
-pub use monitor::AeMonitor;
+pub use monitor::{AeMonitor, AeMonitorState};
 pub use probe::{ForceProbe, Interaction, InteractionKey};

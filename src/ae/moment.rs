@@ -32,7 +32,7 @@ pub const MW_CONSTANT_PAPER: f64 = 6.0;
 pub const MW_CONSTANT_HANKS_KANAMORI: f64 = 9.1 / 1.5;
 
 /// A (symmetric, once [`MomentTensor::symmetrised`]) seismic moment tensor \[N·m\].
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MomentTensor(pub Matrix3<f64>);
 
 impl Default for MomentTensor {

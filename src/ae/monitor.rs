@@ -31,6 +31,16 @@ pub struct AeMonitor {
     others: Vec<u32>,
 }
 
+/// The state of an [`AeMonitor`] (its configuration aside), for checkpoints.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+pub struct AeMonitorState {
+    open: Vec<OpenEvent>,
+    closed: Vec<AeEvent>,
+    crack_event: Vec<u64>,
+    next_event: u64,
+    ambiguous: u32,
+}
+
 impl AeMonitor {
     /// Checks the configuration and builds an idle monitor.
     pub fn new(config: AeConfig) -> Result<Self, AeError> {
@@ -50,6 +60,30 @@ impl AeMonitor {
             matches: Vec::new(),
             others: Vec::with_capacity(32),
         })
+    }
+
+    /// What the monitor has seen so far (open and closed events, the crack → event map), for a
+    /// checkpoint: [`AeMonitor::with_state`] with the same configuration goes on from there as
+    /// this one would.
+    pub fn state(&self) -> AeMonitorState {
+        AeMonitorState {
+            open: self.open.clone(),
+            closed: self.closed.clone(),
+            crack_event: self.crack_event.clone(),
+            next_event: self.next_event,
+            ambiguous: self.ambiguous,
+        }
+    }
+
+    /// A monitor with `config` (the one the state was taken with) in the state `s`.
+    pub fn with_state(config: AeConfig, s: AeMonitorState) -> Result<Self, AeError> {
+        let mut m = AeMonitor::new(config)?;
+        m.open = s.open;
+        m.closed = s.closed;
+        m.crack_event = s.crack_event;
+        m.next_event = s.next_event;
+        m.ambiguous = s.ambiguous;
+        Ok(m)
     }
 
     /// Shear-wave speed in use \[m/s\].

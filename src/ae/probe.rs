@@ -9,7 +9,9 @@ use crate::engine::Vec3;
 
 /// Which interaction: a parallel bond (by index), a contact between two particles (i < j), a
 /// wall (a platen, by index) or the boundaries (the membrane: their forces on a particle summed).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
+#[derive(
+    Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord, serde::Serialize, serde::Deserialize,
+)]
 pub enum InteractionKey {
     Bond(u32),
     Contact(u32, u32),
@@ -21,7 +23,7 @@ pub enum InteractionKey {
 pub const NOT_A_PARTICLE: u32 = u32::MAX;
 
 /// One active interaction of a particle `p`, as seen from `p`.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, serde::Serialize, serde::Deserialize)]
 pub struct Interaction {
     /// Which bond or contact this is.
     pub key: InteractionKey,

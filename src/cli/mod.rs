@@ -107,9 +107,10 @@ pub fn main() -> i32 {
             // a run stopped by a signal exits as the shell reports a signal: 128 + its number
             // (130 for SIGINT, 143 for SIGTERM)
             match e.downcast_ref::<demae::run::RunError>() {
-                Some(demae::run::RunError::Interrupted { signal, .. }) if *signal > 0 => {
-                    128 + *signal as i32
-                }
+                Some(
+                    demae::run::RunError::Interrupted { signal, .. }
+                    | demae::run::RunError::InterruptedBefore { signal, .. },
+                ) if *signal > 0 => 128 + *signal as i32,
                 _ => 1,
             }
         }

@@ -41,13 +41,19 @@ pub struct TriaxialArgs {
     #[arg(long)]
     pub quiet: bool,
     /// Run into an --out folder that holds another run's outputs (a different scene or
-    /// settings), replacing them; without it such a folder is refused (no silent mixing).
+    /// settings): they are removed first (only the files and cp folders a run writes); without
+    /// it such a folder is refused (no silent mixing).
     #[arg(long, conflicts_with = "resume")]
     pub force: bool,
     /// Continue a stopped or killed run in DIR (same scene and settings, as its folder's marker
     /// says): the pressures it finished are kept, the others run from their start.
     #[arg(long, value_name = "DIR", conflicts_with = "out")]
     pub resume: Option<PathBuf>,
+    /// Write a checkpoint of the running test every N minutes (the test's whole state, in its
+    /// folder's checkpoint.bin; one is always written at a graceful stop): --resume then goes on
+    /// from it instead of from the test's start.
+    #[arg(long, value_name = "N")]
+    pub checkpoint_every_min: Option<f64>,
     /// Also write run.mcap for Foxglove (3D specimen, cracks, AE events, membrane, plots).
     #[arg(long)]
     pub mcap: bool,
@@ -106,6 +112,13 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     if a.threads == Some(0) {
         bail!("--threads = 0: at least one thread is needed");
     }
+    let checkpoint_every = match a.checkpoint_every_min {
+        Some(m) if m.is_finite() && m > 0.0 && m * 60.0 < 1e9 => {
+            Some(std::time::Duration::from_secs_f64(m * 60.0))
+        }
+        Some(m) => bail!("--checkpoint-every-min = {m}: must be a positive number of minutes"),
+        None => None,
+    };
     let out = a.resume.clone().unwrap_or_else(|| a.out.clone());
     claim_folder(&out, &scene, a.force, a.resume.is_some())?;
     let bar = Arc::new(Mutex::new(None::<ProgressBar>));
@@ -122,6 +135,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
         max_spheres: Some(a.max_spheres),
         stop: Some(graceful_stop()?),
         resume: a.resume.is_some(),
+        checkpoint_every,
     };
     let results = run_triaxial(&scene, &opts);
     if let Some(b) = bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
@@ -157,6 +171,31 @@ fn on_event(ev: &RunEvent, quiet: bool, bar: &Mutex<Option<ProgressBar>>) {
             confining.mpa(),
             dir.display()
         ),
+        RunEvent::Resumed {
+            confining,
+            stage,
+            step,
+        } => eprintln!(
+            "σ3 {} MPa: going on from its checkpoint ({stage}, step {step})",
+            confining.mpa()
+        ),
+        RunEvent::Checkpointed {
+            stage,
+            step,
+            bytes,
+            seconds,
+        } => {
+            let msg = format!(
+                "checkpoint written ({stage}, step {step}): {:.1} MB in {:.2} s",
+                *bytes as f64 / 1e6,
+                seconds
+            );
+            // above the bar (a hidden bar, stderr not a terminal, would swallow its println)
+            match bar.as_ref() {
+                Some(b) => b.suspend(|| eprintln!("{msg}")),
+                None => eprintln!("{msg}"),
+            }
+        }
         RunEvent::Specimen(sp) => eprintln!(
             "specimen: {} spheres, {} bonds, porosity {:.3} ({} in {:.1} s)",
             sp.particles.len(),
@@ -224,6 +263,49 @@ fn graceful_stop() -> anyhow::Result<Arc<std::sync::atomic::AtomicUsize>> {
     Ok(which)
 }
 
+/// Whether a file or folder name in a run folder is one a run writes: the outputs of a test
+/// (CSV, JSON, PNG, MCAP, checkpoint), of a multi-pressure run (table, report), and the
+/// `cp<σ3>` folders of its tests.
+fn is_output(n: &str) -> bool {
+    const FILES: [&str; 12] = [
+        "summary.json",
+        "failed.json",
+        "stress_strain.csv",
+        "cracks.csv",
+        "events.csv",
+        "hits.csv",
+        "located.csv",
+        "table.md",
+        "table.csv",
+        "report.md",
+        "report.html",
+        "checkpoint.bin",
+    ];
+    FILES.contains(&n)
+        || n.starts_with("run.mcap")
+        || n.ends_with(".png")
+        || (n.starts_with("cp") && n[2..].starts_with(|c: char| c.is_ascii_digit()))
+}
+
+/// Remove what [`is_output`] names from `out` (nothing else: a user's own files stay).
+fn clear_outputs(out: &std::path::Path) -> anyhow::Result<()> {
+    let entries =
+        std::fs::read_dir(out).with_context(|| format!("cannot read {}", out.display()))?;
+    for e in entries.flatten() {
+        if !is_output(&e.file_name().to_string_lossy()) {
+            continue;
+        }
+        let p = e.path();
+        let res = if p.is_dir() {
+            std::fs::remove_dir_all(&p)
+        } else {
+            std::fs::remove_file(&p)
+        };
+        res.with_context(|| format!("cannot remove {} (an earlier run's output)", p.display()))?;
+    }
+    Ok(())
+}
+
 /// The marker a run leaves in its folder: what ran there (a hash of the effective scene, with
 /// every override applied).
 const MARKER: &str = ".demae-run.json";
@@ -237,23 +319,11 @@ fn claim_folder(
     force: bool,
     resume: bool,
 ) -> anyhow::Result<()> {
-    let json = serde_json::to_string(scene).context("encoding the scene")?;
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in json.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    let hash = format!("{h:016x}");
+    let hash = demae::run::scene_hash(scene)?;
     let marker = out.join(MARKER);
     let outputs = std::fs::read_dir(out).is_ok_and(|d| {
-        d.flatten().any(|e| {
-            let n = e.file_name().to_string_lossy().to_string();
-            n == "summary.json"
-                || n == "failed.json"
-                || n == "stress_strain.csv"
-                || n == "table.md"
-                || (n.starts_with("cp") && n[2..].starts_with(|c: char| c.is_ascii_digit()))
-        })
+        d.flatten()
+            .any(|e| is_output(&e.file_name().to_string_lossy()))
     });
     let theirs = std::fs::read_to_string(&marker)
         .ok()
@@ -278,6 +348,11 @@ fn claim_folder(
                 None => "not marked as a demae run of this version",
             }
         );
+    }
+    if outputs && !resume {
+        // a new run (forced, or the same run again) starts from an empty folder: an earlier run's
+        // pressures or plots must not mix with this one's (its report reads every cp folder)
+        clear_outputs(out)?;
     }
     std::fs::create_dir_all(out)
         .with_context(|| format!("cannot create run folder {}", out.display()))?;

@@ -43,7 +43,7 @@ pub struct BondModel {
 }
 
 /// One parallel bond: its constants and its state.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Bond {
     pub i: u32,
     pub j: u32,
@@ -182,7 +182,7 @@ pub(crate) fn rotate_into_plane(v: Vec3, n: &Vec3, spin: f64) -> Vec3 {
 }
 
 /// What a bond did in one step: its force and moment on particle j and the contact point.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairOut {
     /// Force on particle j [N]; particle i gets the opposite.
     pub f: Vec3,

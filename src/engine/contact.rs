@@ -33,7 +33,7 @@ impl ContactModel {
 }
 
 /// Energy terms of one contact update (only filled when energy is tracked).
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct ContactEnergy {
     pub strain: f64,
     pub friction: f64,
@@ -41,7 +41,7 @@ pub(crate) struct ContactEnergy {
 
 /// State kept per contact between steps: the shear force on the second particle (its history) and
 /// the normal force of the last step.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct ContactState {
     pub fs: Vec3,
     pub fn_: f64,

@@ -4,7 +4,7 @@ use super::Vec3;
 use serde::Serialize;
 
 /// How a parallel bond failed.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CrackKind {
     /// σ = F̄n/Ā + |M̄b|R̄/Ī reached the tensile strength σ_c.
@@ -27,7 +27,7 @@ impl CrackKind {
 /// Forces and moments are the bond's values in the step it broke (the values that exceeded its
 /// strength), acting on particle `particles[1]`; the bond carries nothing afterwards, so these are
 /// the forces it released.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, serde::Deserialize)]
 pub struct Crack {
     /// Simulated time at the end of the step in which the bond broke [s].
     pub time: f64,

@@ -98,7 +98,7 @@ use std::time::Instant;
 use thiserror::Error;
 
 /// Wall time spent in each part of [`Membrane::step`] since the membrane was built [s].
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MembraneTimes {
     /// Rebuild check and rebuilds of the candidate list.
     pub candidates: f64,
@@ -119,7 +119,7 @@ pub enum MembraneError {
 }
 
 /// How the end rings of nodes are held (their z always follows the platens).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum EndRings {
     /// Free in x and y: the ring slides radially on the platen (default).
     #[default]
@@ -129,7 +129,7 @@ pub enum EndRings {
 }
 
 /// Membrane settings, SI units.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct MembraneSpec {
     /// Initial radius of the membrane [m] (the specimen's radius): the facets' mid-lines lie on it,
     /// the nodes on the circumscribed circle `radius / cos(π/n_around)` (0.14 % further out for
@@ -262,7 +262,7 @@ impl MembraneSpec {
 }
 
 /// Which feature of a triangle a closest point lies on (local vertex numbers 0, 1, 2).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum TriFeature {
     Face,
     Edge(u8, u8),
@@ -320,7 +320,7 @@ pub fn closest_point_on_triangle(
 }
 
 /// A sphere–triangle contact.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct TriContact {
     /// Overlap δ = R − d > 0 [m].
     pub overlap: f64,
@@ -366,7 +366,7 @@ const SAFETY: f64 = 0.5;
 const MERGE_COS: f64 = 0.9;
 
 /// One contact found for a candidate sphere.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
 struct Pending {
     tri: u32,
     c: TriContact,
@@ -385,13 +385,14 @@ const NO_PENDING: Pending = Pending {
 
 /// What the parallel contact pass writes per candidate sphere: its accepted contacts (the first
 /// `accepted` of its slots in `pending`) and the sum of their forces on the sphere.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct SphereOut {
     accepted: u32,
     force: Vec3,
 }
 
 /// The flexible membrane. See the module docs for the model.
+#[derive(serde::Serialize, serde::Deserialize)]
 pub struct Membrane {
     spec: MembraneSpec,
     n_around: usize,

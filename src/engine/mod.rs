@@ -15,6 +15,7 @@ pub mod contact;
 pub mod crack;
 pub mod membrane;
 pub mod neighbors;
+pub mod snapshot;
 pub mod state;
 pub mod wall;
 
@@ -22,6 +23,7 @@ pub use bond::{Bond, BondModel, PairOut};
 pub use boundary::{Boundary, BoundaryId};
 pub use contact::{ContactModel, ContactState};
 pub use crack::{Crack, CrackKind};
+pub use snapshot::EngineSnapshot;
 pub use state::Particles;
 pub use wall::{Wall, WallShape};
 
@@ -99,7 +101,7 @@ impl EngineConfig {
 
 /// The energy books [J]. With no damping, friction or breakage, kinetic + strain − work stays
 /// constant; in general [`Energy::balance`] does.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Energy {
     pub kinetic: f64,
     /// Strain energy in linear contacts (sphere–sphere and sphere–wall).
@@ -156,7 +158,7 @@ impl PhaseTimes {
 }
 
 /// What the particle pass writes per particle.
-#[derive(Debug, Clone, Copy, Default)]
+#[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct PStep {
     force: Vec3,
     torque: Vec3,

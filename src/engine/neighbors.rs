@@ -69,7 +69,7 @@ pub fn brute_force_pairs(pos: &[Vec3], radius: &[f64], skin: f64) -> Vec<(u32, u
 
 /// Compressed per-particle lists of the interactions a particle takes part in: entry `k << 1 | side`
 /// with side 1 when the particle is the pair's second member (j). Sorted for a fixed summation order.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub(crate) struct Csr {
     pub start: Vec<u32>,
     pub ent: Vec<u32>,

@@ -4,7 +4,7 @@ use super::Vec3;
 
 /// Spheres with translational and rotational degrees of freedom, one entry per particle in each
 /// array (structure of arrays, SI units).
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone, Default, serde::Serialize, serde::Deserialize)]
 pub struct Particles {
     /// Centre [m].
     pub pos: Vec<Vec3>,

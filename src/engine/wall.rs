@@ -6,7 +6,7 @@
 
 use super::Vec3;
 
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub enum WallShape {
     /// Infinite plane through `point`, with unit `normal` pointing into the particles' side.
     Plane { point: Vec3, normal: Vec3 },
@@ -15,7 +15,7 @@ pub enum WallShape {
 }
 
 /// A rigid wall moved kinematically by the procedure.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Wall {
     pub shape: WallShape,
     /// Velocity of a plane wall [m/s].

@@ -250,7 +250,7 @@ fn stage_times(t: &TestResults) -> [f64; 3] {
     let peak_time = out.records.get(peak_idx).map_or(0.0, |r| r.time_s);
     let q_peak = out.summary.peak_deviatoric_mpa;
     let at = |f: f64| {
-        out.records[..=peak_idx.min(out.records.len().saturating_sub(1))]
+        crate::procedure::triaxial::up_to(&out.records, peak_idx)
             .iter()
             .find(|r| r.deviatoric_stress_mpa >= f * q_peak)
             .map_or(peak_time, |r| r.time_s)

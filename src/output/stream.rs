@@ -1,6 +1,7 @@
 //! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row while a test runs
 //! and flushed at least every [`FLUSH_EVERY_S`] seconds, so that a run killed outright (SIGKILL,
-//! a power cut) leaves readable CSV files up to the last flush. The rows are those of the final
+//! the out-of-memory killer) leaves readable CSV files up to the last flush (flushed to the
+//! operating system, not synced to the disk: a power cut may lose what it had not written). The rows are those of the final
 //! files ([`super::results::stress_strain_row`], [`super::results::crack_row`]); the final
 //! writer replaces both files atomically at the end of the test, when the cracks' AE event ids
 //! (empty while streaming) are known.
@@ -16,6 +17,14 @@ use std::time::Instant;
 
 /// The longest time between two flushes of the streamed files \[s\].
 pub const FLUSH_EVERY_S: f64 = 2.0;
+
+/// Where the streamed files stood at a checkpoint: their lengths in bytes and the cracks written.
+#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
+pub struct StreamPosition {
+    pub stress_strain_bytes: u64,
+    pub cracks_bytes: u64,
+    pub n_cracks: usize,
+}
 
 /// The two streamed files of one test.
 pub struct StreamFiles {
@@ -48,6 +57,53 @@ impl StreamFiles {
         })
     }
 
+    /// Go on with the files of a test resumed from a checkpoint: each cut back to its length at
+    /// the checkpoint (what was streamed after it is streamed again) and appended to.
+    pub fn resume(dir: &Path, at: &StreamPosition) -> Result<StreamFiles, OutputError> {
+        let reopen = |name: &str, len: u64| -> Result<(PathBuf, BufWriter<File>), OutputError> {
+            let path = dir.join(name);
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&path)
+                .map_err(OutputError::io(&path))?;
+            let now = f.metadata().map_err(OutputError::io(&path))?.len();
+            if now < len {
+                return Err(OutputError::io(&path)(std::io::Error::other(format!(
+                    "{now} bytes, shorter than the {len} it had at the checkpoint: changed since"
+                ))));
+            }
+            f.set_len(len).map_err(OutputError::io(&path))?;
+            let mut w = BufWriter::new(f);
+            use std::io::Seek;
+            w.seek(std::io::SeekFrom::End(0))
+                .map_err(OutputError::io(&path))?;
+            Ok((path, w))
+        };
+        Ok(StreamFiles {
+            stress_strain: reopen("stress_strain.csv", at.stress_strain_bytes)?,
+            cracks: reopen("cracks.csv", at.cracks_bytes)?,
+            n_cracks: at.n_cracks,
+            last_flush: Instant::now(),
+            error: None,
+        })
+    }
+
+    /// Flush both files and say where they stand (for a checkpoint).
+    pub fn position(&mut self) -> Result<StreamPosition, OutputError> {
+        self.flush();
+        if let Some(e) = self.error.take() {
+            return Err(e);
+        }
+        let len = |(path, w): &(PathBuf, BufWriter<File>)| -> Result<u64, OutputError> {
+            Ok(w.get_ref().metadata().map_err(OutputError::io(path))?.len())
+        };
+        Ok(StreamPosition {
+            stress_strain_bytes: len(&self.stress_strain)?,
+            cracks_bytes: len(&self.cracks)?,
+            n_cracks: self.n_cracks,
+        })
+    }
+
     fn write(&mut self, which: usize, line: &str) {
         if self.error.is_some() {
             return;
@@ -75,6 +131,10 @@ impl StreamFiles {
             );
             self.write(1, &row);
             self.n_cracks += 1;
+        }
+        // cracks come in consolidation too, where there are no records
+        if !e.cracks().is_empty() && self.last_flush.elapsed().as_secs_f64() >= FLUSH_EVERY_S {
+            self.flush();
         }
     }
 

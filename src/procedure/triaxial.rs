@@ -9,7 +9,7 @@ use crate::engine::{
 };
 use crate::scene::{Scene, ServoSettings};
 use crate::units::Stress;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
 
 /// Watches a test: AE model, loggers. Called after every engine step and at every record.
@@ -23,6 +23,15 @@ pub trait Observer: Send {
     fn stop_requested(&self) -> bool {
         false
     }
+    /// Asked at the end of every step, once the test's own state is complete (the servo set, the
+    /// record taken): true makes the test hand its state to [`Observer::checkpoint`] now.
+    fn checkpoint_due(&mut self) -> bool {
+        false
+    }
+    /// A checkpoint: the engine and the test's state at the end of a step (when
+    /// [`Observer::checkpoint_due`] asked, and at a graceful stop). From them
+    /// [`resume_test`] goes on as this test would.
+    fn checkpoint(&mut self, _e: &Engine, _state: &TestState) {}
 }
 
 /// An observer that does nothing.
@@ -30,7 +39,7 @@ pub struct NoObserver;
 impl Observer for NoObserver {}
 
 /// One row of `stress_strain.csv`.
-#[derive(Debug, Clone, Copy, Serialize)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct Record {
     pub step: u64,
     pub time_s: f64,
@@ -51,7 +60,7 @@ pub struct Record {
 }
 
 /// One row of `cracks.csv`.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct CrackRow {
     pub crack: Crack,
     pub axial_strain: f64,
@@ -216,7 +225,7 @@ impl Cell {
 }
 
 /// The crack catalogue of a test and its counts by kind.
-#[derive(Default)]
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
 struct Cracks {
     rows: Vec<CrackRow>,
     tensile: usize,
@@ -234,6 +243,139 @@ impl Cracks {
             &mut self.shear,
         );
     }
+}
+
+/// Where a test is between two steps, besides the engine: what a checkpoint saves of it.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+pub struct TestState {
+    stage: Stage,
+    cracks: Cracks,
+    steps_consolidation: u64,
+    converged: bool,
+    /// Wall time of the test before this session (a resumed test) [s].
+    wall_time_before_s: f64,
+}
+
+impl TestState {
+    /// The stage the state is in: `consolidation` or `loading`.
+    pub fn stage_name(&self) -> &'static str {
+        match self.stage {
+            Stage::Consolidation(_) => "consolidation",
+            Stage::Loading(_) => "loading",
+        }
+    }
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+enum Stage {
+    Consolidation(Consolidation),
+    Loading(Loading),
+}
+
+/// The consolidation servo's state ([`consolidate`]).
+#[derive(Debug, Clone, Default, Serialize, Deserialize)]
+struct Consolidation {
+    /// Steps taken.
+    k: u64,
+    /// Steps in a row within the tolerances.
+    ok_for: u64,
+    /// Smoothed bottom, top and membrane stresses [Pa].
+    sm_b: f64,
+    sm_t: f64,
+    sm_c: f64,
+    /// The membrane's transmitted stress one step back [Pa].
+    sm_c_lag: f64,
+    /// Enclosed volume at the last window's start [m³], and whether it had settled.
+    vol_ref: f64,
+    vol_steady: bool,
+}
+
+/// What the loading stage measures as it goes ([`load`]).
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Loading {
+    /// Steps taken, and allowed.
+    k: u64,
+    max_steps: u64,
+    records: Vec<Record>,
+    /// (q [Pa], axial strain, record index) at the peak.
+    peak: (f64, f64, usize),
+    stop_reason: String,
+    confining_dev: Option<f64>,
+    /// Platen separation, volume, surface radius and confinement radius at the start of loading.
+    h0: f64,
+    v0: f64,
+    r_surface0: f64,
+    r0: f64,
+    /// Stopped on request.
+    interrupted: bool,
+}
+
+impl Loading {
+    /// The start of loading from the consolidated state: the platens set moving, the reference
+    /// geometry taken, the step allowance from the strain limit.
+    fn start(e: &mut Engine, cell: &Cell, scene: &Scene) -> Loading {
+        let v = scene.platen_velocity;
+        e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
+        e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
+        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let r_surface0 = cell.surface_radius(e);
+        let (r0, v0) = match cell.membrane(e) {
+            Some(c) => (c.mean_radius(), c.enclosed_volume()),
+            None => (r_surface0, PI * r_surface0 * r_surface0 * h0),
+        };
+        let max_steps = ((scene.strain_limit * h0 / (2.0 * v)) / e.dt()
+            * scene.servo.loading_step_margin) as u64
+            + LOADING_EXTRA_STEPS;
+        Loading {
+            k: 0,
+            max_steps,
+            records: Vec::new(),
+            peak: (0.0, 0.0, 0),
+            stop_reason: String::from("step limit"),
+            confining_dev: cell.membrane.map(|_| 0.0),
+            h0,
+            v0,
+            r_surface0,
+            r0,
+            interrupted: false,
+        }
+    }
+
+    /// No loading: the test was interrupted during consolidation (the geometry is the state
+    /// reached).
+    fn interrupted_before(e: &Engine, cell: &Cell) -> Loading {
+        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let r_surface0 = cell.surface_radius(e);
+        let v0 = cell
+            .membrane(e)
+            .map_or(PI * r_surface0 * r_surface0 * h0, |c| c.enclosed_volume());
+        Loading {
+            k: 0,
+            max_steps: 0,
+            records: Vec::new(),
+            peak: (0.0, 0.0, 0),
+            stop_reason: "interrupted during consolidation".into(),
+            confining_dev: None,
+            h0,
+            v0,
+            r_surface0,
+            r0: r_surface0,
+            interrupted: true,
+        }
+    }
+}
+
+/// The end of a step whose state is complete: a graceful stop (with a checkpoint: false, stop)
+/// or a checkpoint if one is due (true, go on).
+fn step_end(observer: &mut dyn Observer, e: &Engine, state: impl FnOnce() -> TestState) -> bool {
+    if observer.stop_requested() {
+        observer.checkpoint(e, &state());
+        return false;
+    }
+    if observer.checkpoint_due() {
+        observer.checkpoint(e, &state());
+    }
+    true
 }
 
 /// Run one triaxial (σ3 > 0, with `membrane`, stepped by the engine as a boundary whose bottom
@@ -262,50 +404,151 @@ pub fn run_test(
         None => None,
     };
     let cell = Cell::new(scene, particles, mem_id);
-    let mut cracks = Cracks::default();
-    let (steps_consolidation, converged, stopped) = match mem_id {
-        Some(_) => consolidate(
-            &mut e,
-            &cell,
+    let stage = match mem_id {
+        Some(id) => {
+            let c = e.boundary::<Membrane>(id).expect("the membrane just added");
+            Stage::Consolidation(Consolidation {
+                k: 0,
+                ok_for: 0,
+                sm_b: 0.0,
+                sm_t: 0.0,
+                sm_c: 0.0,
+                sm_c_lag: c.transmitted_stress(),
+                vol_ref: c.enclosed_volume(),
+                vol_steady: false,
+            })
+        }
+        None => Stage::Loading(Loading::start(&mut e, &cell, scene)),
+    };
+    let state = TestState {
+        stage,
+        cracks: Cracks::default(),
+        steps_consolidation: 0,
+        converged: mem_id.is_none(),
+        wall_time_before_s: 0.0,
+    };
+    drive(
+        scene, &mut e, &cell, confining, state, observer, progress, t0,
+    )
+}
+
+/// Go on with a test from a checkpoint: the engine rebuilt from its snapshot (with the membrane,
+/// if the test has one, as its only boundary) and the test's state. `particles` are the
+/// specimen's as built (the cell's surface spheres are chosen from them). The test then runs as
+/// the one the checkpoint was taken from would have: the same steps, records and cracks, bit for
+/// bit.
+#[allow(clippy::too_many_arguments)]
+pub fn resume_test(
+    scene: &Scene,
+    particles: &Particles,
+    snapshot: crate::engine::EngineSnapshot,
+    membrane: Option<Membrane>,
+    state: TestState,
+    confining: Stress,
+    threads: Option<usize>,
+    progress: Progress,
+    observer: &mut dyn Observer,
+    track_energy: bool,
+) -> Result<TestOutput, EngineError> {
+    let t0 = std::time::Instant::now();
+    let cfg = scene.engine_config(threads, track_energy);
+    let has_membrane = membrane.is_some();
+    let boundaries: Vec<Box<dyn crate::engine::Boundary>> = membrane
+        .into_iter()
+        .map(|m| Box::new(m) as Box<dyn crate::engine::Boundary>)
+        .collect();
+    let mut e = Engine::from_snapshot(snapshot, cfg, boundaries)?;
+    let mem_id = has_membrane.then_some(BoundaryId(0));
+    let cell = Cell::new(scene, particles, mem_id);
+    drive(
+        scene, &mut e, &cell, confining, state, observer, progress, t0,
+    )
+}
+
+/// Run a test from `state` on: what is left of consolidation, then loading.
+#[allow(clippy::too_many_arguments)]
+fn drive(
+    scene: &Scene,
+    e: &mut Engine,
+    cell: &Cell,
+    confining: Stress,
+    mut st: TestState,
+    observer: &mut dyn Observer,
+    progress: Progress,
+    t0: std::time::Instant,
+) -> Result<TestOutput, EngineError> {
+    let mut stopped_in_consolidation = false;
+    let stage = std::mem::replace(
+        &mut st.stage,
+        Stage::Consolidation(Consolidation::default()),
+    );
+    let load = match stage {
+        Stage::Consolidation(c) => {
+            let (c, stopped) = consolidate(
+                e,
+                cell,
+                confining.pa(),
+                &scene.servo,
+                c,
+                &mut st,
+                observer,
+                progress,
+                t0,
+            )?;
+            st.steps_consolidation = c.k;
+            st.converged = c.k < scene.servo.max_consolidation_steps && !stopped;
+            stopped_in_consolidation = stopped;
+            if stopped {
+                Loading::interrupted_before(e, cell)
+            } else {
+                let l = Loading::start(e, cell, scene);
+                load(
+                    e,
+                    cell,
+                    confining.pa(),
+                    l,
+                    &mut st,
+                    observer,
+                    progress,
+                    t0,
+                    scene,
+                )?
+            }
+        }
+        Stage::Loading(l) => load(
+            e,
+            cell,
             confining.pa(),
-            &scene.servo,
-            &mut cracks,
+            l,
+            &mut st,
             observer,
             progress,
-        )?,
-        None => (0, true, false),
-    };
-    let load = if stopped {
-        Loading::interrupted_before(&e, &cell)
-    } else {
-        load(
-            &mut e,
-            &cell,
+            t0,
             scene,
-            confining.pa(),
-            &mut cracks,
-            observer,
-            progress,
-        )?
+        )?,
     };
-    let interrupted_stage = if stopped {
-        Some("consolidation".to_string())
-    } else if load.interrupted {
-        Some("loading".to_string())
+    let interrupted_stage = if load.interrupted {
+        let stage = if stopped_in_consolidation {
+            "consolidation"
+        } else {
+            "loading"
+        };
+        Some(stage.to_string())
     } else {
         None
     };
     let records = load.records;
     let peak = load.peak;
     let (young, poisson, imb_mean) = figures(&records, peak, scene.modulus_window);
+    let cracks = st.cracks;
     let summary = TestSummary {
         confining_mpa: confining.mpa(),
         particles: e.particles.len(),
-        bonds: bonds.len(),
+        bonds: e.bonds().len(),
         timestep_s: e.dt(),
         steps: e.steps(),
-        steps_consolidation,
-        wall_time_s: t0.elapsed().as_secs_f64(),
+        steps_consolidation: st.steps_consolidation,
+        wall_time_s: st.wall_time_before_s + t0.elapsed().as_secs_f64(),
         peak_deviatoric_mpa: peak.0 * 1e-6,
         axial_strain_at_peak: peak.1,
         young_modulus_gpa: young,
@@ -318,7 +561,7 @@ pub fn run_test(
         stop_reason: load.stop_reason,
         interrupted: interrupted_stage.is_some(),
         interrupted_stage,
-        consolidation_converged: converged,
+        consolidation_converged: st.converged,
         consolidated_volume_m3: load.v0,
         consolidated_height_m: load.h0,
         consolidated_surface_radius_m: load.r_surface0,
@@ -333,47 +576,40 @@ pub fn run_test(
 /// Stage 1: isotropic consolidation to σ3. The membrane applies σ3 laterally; each platen is
 /// servo-controlled towards σ3 until the smoothed mean platen stress and the membrane's
 /// transmitted stress are within tolerance and the enclosed volume has settled, for
-/// `hold_steps` steps in a row. Returns the steps taken, whether it converged and whether it was
-/// interrupted ([`Observer::stop_requested`]).
+/// `hold_steps` steps in a row. Returns the servo's state at the end (its `k` the steps taken)
+/// and whether the test was interrupted ([`Observer::stop_requested`]).
+#[allow(clippy::too_many_arguments)]
 fn consolidate(
     e: &mut Engine,
     cell: &Cell,
     confining: f64,
     servo: &ServoSettings,
-    cracks: &mut Cracks,
+    mut c: Consolidation,
+    st: &mut TestState,
     observer: &mut dyn Observer,
     progress: Progress,
-) -> Result<(u64, bool, bool), EngineError> {
-    let c = cell.membrane(e).expect("consolidation needs a membrane");
+    t0: std::time::Instant,
+) -> Result<(Consolidation, bool), EngineError> {
     let max_steps = servo.max_consolidation_steps;
     let window = servo.volume_window_steps;
-    let mut ok_for = 0u64;
-    let (mut sm_b, mut sm_t, mut sm_c) = (0.0, 0.0, 0.0);
-    let mut k = 0u64;
-    // the membrane keeps wrapping round the surface spheres after the stresses are right:
-    // steady also means the enclosed volume changes by less than the tolerance per window
-    let mut vol_ref = c.enclosed_volume();
-    // the engine steps the membrane at the end of each step, for the next one: after step k it
-    // transmits the stress of step k + 1; the platen stresses are those of step k, so the
-    // membrane's stress of step k is the one it had before
-    let mut sm_c_lag = c.transmitted_stress();
-    let mut vol_steady = false;
     let a = servo.smoothing;
     let mut interrupted = false;
-    let taken = e.run_with(max_steps, |e| {
-        k += 1;
+    let cracks = &mut st.cracks;
+    let before = st.wall_time_before_s;
+    e.run_with(max_steps.saturating_sub(c.k), |e| {
+        c.k += 1;
+        let k = c.k;
         cracks.take(e, 0.0);
         observer.on_step(e, 0.0);
-        if observer.stop_requested() {
-            interrupted = true;
-            return false;
-        }
         let (sb, st) = cell.platen_stress(e);
-        sm_b += (sb - sm_b) * a;
-        sm_t += (st - sm_t) * a;
+        c.sm_b += (sb - c.sm_b) * a;
+        c.sm_t += (st - c.sm_t) * a;
+        // the engine steps the membrane at the end of each step, for the next one: after step
+        // k it transmits the stress of step k + 1; the platen stresses are those of step k, so
+        // the membrane's stress of step k is the one it had before
         let mem = cell.membrane(e).expect("a membrane");
-        sm_c += (sm_c_lag - sm_c) * a;
-        sm_c_lag = mem.transmitted_stress();
+        c.sm_c += (c.sm_c_lag - c.sm_c) * a;
+        c.sm_c_lag = mem.transmitted_stress();
         let v_now = mem.enclosed_volume();
         // servo: move each platen so that its stress approaches σ3
         let dt = e.dt();
@@ -383,28 +619,30 @@ fn consolidate(
             let v = (gain * (confining - s)).clamp(-servo.max_velocity, servo.max_velocity);
             e.walls_mut()[w].velocity = Vec3::new(0.0, 0.0, sign * v);
         }
+        // the membrane keeps wrapping round the surface spheres after the stresses are right:
+        // steady also means the enclosed volume changes by less than the tolerance per window
         if k.is_multiple_of(window) {
-            let v = v_now;
-            vol_steady = ((v - vol_ref) / vol_ref).abs() < servo.volume_tolerance;
+            let dv = (v_now - c.vol_ref) / c.vol_ref;
+            c.vol_steady = dv.abs() < servo.volume_tolerance;
             if k.is_multiple_of(DEBUG_EVERY) {
                 log::debug!(
-                    "consolidation step {k}: bottom {sm_b:.4e} top {sm_t:.4e} membrane {sm_c:.4e} Pa, dV/V {:.2e}",
-                    (v - vol_ref) / vol_ref
+                    "consolidation step {k}: bottom {:.4e} top {:.4e} membrane {:.4e} Pa, dV/V {dv:.2e}",
+                    c.sm_b, c.sm_t, c.sm_c
                 );
             }
-            vol_ref = v;
+            c.vol_ref = v_now;
         }
         // steady: mean platen stress within its tolerance of σ3, the membrane's transmitted
         // stress within its own (it carries a little of the pressure as hoop tension where it
         // wraps round the surface spheres), the volume settled
         if k > window
-            && vol_steady
-            && (0.5 * (sm_b + sm_t) / confining - 1.0).abs() < servo.stress_tolerance
-            && (sm_c / confining - 1.0).abs() < servo.membrane_tolerance
+            && c.vol_steady
+            && (0.5 * (c.sm_b + c.sm_t) / confining - 1.0).abs() < servo.stress_tolerance
+            && (c.sm_c / confining - 1.0).abs() < servo.membrane_tolerance
         {
-            ok_for += 1;
+            c.ok_for += 1;
         } else {
-            ok_for = 0;
+            c.ok_for = 0;
         }
         if k.is_multiple_of(PROGRESS_EVERY) {
             progress(
@@ -416,182 +654,156 @@ fn consolidate(
                 (k as f64 / max_steps as f64).min(1.0),
             );
         }
-        ok_for < servo.hold_steps
-    })?;
-    Ok((taken, taken < max_steps && !interrupted, interrupted))
-}
-
-/// What the loading stage measured.
-struct Loading {
-    records: Vec<Record>,
-    /// (q [Pa], axial strain, record index) at the peak.
-    peak: (f64, f64, usize),
-    stop_reason: String,
-    confining_dev: Option<f64>,
-    /// Platen separation, volume and surface radius at the start of loading.
-    h0: f64,
-    v0: f64,
-    r_surface0: f64,
-    /// Stopped on request.
-    interrupted: bool,
-}
-
-impl Loading {
-    /// No loading: the test was interrupted during consolidation (the geometry is the state
-    /// reached).
-    fn interrupted_before(e: &Engine, cell: &Cell) -> Loading {
-        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-        let r_surface0 = cell.surface_radius(e);
-        let v0 = cell
-            .membrane(e)
-            .map_or(PI * r_surface0 * r_surface0 * h0, |c| c.enclosed_volume());
-        Loading {
-            records: Vec::new(),
-            peak: (0.0, 0.0, 0),
-            stop_reason: "interrupted during consolidation".into(),
-            confining_dev: None,
-            h0,
-            v0,
-            r_surface0,
-            interrupted: true,
+        if c.ok_for >= servo.hold_steps {
+            return false;
         }
-    }
+        let go_on = step_end(observer, e, || TestState {
+            stage: Stage::Consolidation(c.clone()),
+            cracks: cracks.clone(),
+            steps_consolidation: 0,
+            converged: false,
+            wall_time_before_s: before + t0.elapsed().as_secs_f64(),
+        });
+        interrupted = !go_on;
+        go_on
+    })?;
+    Ok((c, interrupted))
 }
 
 /// Stage 2: axial loading at constant platen velocity, a record every `record_every` steps,
 /// until q has fallen past the peak to the stop fraction or the strain limit is reached.
+#[allow(clippy::too_many_arguments)]
 fn load(
     e: &mut Engine,
     cell: &Cell,
-    scene: &Scene,
     confining: f64,
-    cracks: &mut Cracks,
+    mut l: Loading,
+    st: &mut TestState,
     observer: &mut dyn Observer,
     progress: Progress,
+    t0: std::time::Instant,
+    scene: &Scene,
 ) -> Result<Loading, EngineError> {
-    let servo = &scene.servo;
-    let v = scene.platen_velocity;
-    e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
-    e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
-    let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-    let r_surface0 = cell.surface_radius(e);
-    let r0 = match cell.membrane(e) {
-        Some(c) => c.mean_radius(),
-        None => cell.surface_radius(e),
-    };
-    let v0 = match cell.membrane(e) {
-        Some(c) => c.enclosed_volume(),
-        None => PI * r0 * r0 * h0,
-    };
-    let mut records = Vec::new();
-    let mut peak = (0.0f64, 0.0f64, 0usize);
-    let mut stop_reason = String::from("step limit");
-    let mut confining_dev: Option<f64> = cell.membrane.map(|_| 0.0);
-    let strain_limit = scene.strain_limit;
-    let stop_fraction = scene.stop_fraction;
     let record_every = scene.output.record_every;
-    let dt = e.dt();
-    let max_steps = ((strain_limit * h0 / (2.0 * v)) / dt * servo.loading_step_margin) as u64
-        + LOADING_EXTRA_STEPS;
-    let mut k = 0u64;
-    let mut interrupted = false;
-    e.run_with(max_steps, |e| {
-        k += 1;
+    let (steps_consolidation, converged) = (st.steps_consolidation, st.converged);
+    let before = st.wall_time_before_s;
+    let cracks = &mut st.cracks;
+    let remaining = l.max_steps.saturating_sub(l.k);
+    e.run_with(remaining, |e| {
+        l.k += 1;
         let zb = Cell::z_of(e, 0);
         let zt = Cell::z_of(e, 1);
-        let strain = (h0 - (zt - zb)) / h0;
+        let strain = (l.h0 - (zt - zb)) / l.h0;
         cracks.take(e, strain);
         observer.on_step(e, strain);
-        if observer.stop_requested() {
-            stop_reason = "interrupted".into();
-            interrupted = true;
-            return false;
-        }
-        if !k.is_multiple_of(record_every) {
-            return true;
-        }
-        let (sb, st) = cell.platen_stress(e);
-        let s1 = 0.5 * (sb + st);
-        let (s3, radius, vol) = match cell.membrane(e) {
-            Some(c) => (c.transmitted_stress(), c.mean_radius(), c.enclosed_volume()),
-            None => {
-                let r = cell.surface_radius(e);
-                (0.0, r, PI * r * r * (zt - zb))
-            }
-        };
-        let q = s1 - confining;
-        let imbalance = if s1.abs() > 0.0 {
-            (sb - st).abs() / s1.abs()
-        } else {
-            0.0
-        };
-        records.push(Record {
-            step: e.steps(),
-            time_s: e.time(),
-            stage: 1,
-            axial_strain: strain,
-            axial_stress_mpa: s1 * 1e-6,
-            deviatoric_stress_mpa: q * 1e-6,
-            confining_stress_mpa: s3 * 1e-6,
-            lateral_strain: (r0 - radius) / r0,
-            volumetric_strain: (v0 - vol) / v0,
-            lateral_strain_envelope: (r_surface0 - cell.surface_radius(e)) / r_surface0,
-            tensile_cracks: cracks.tensile,
-            shear_cracks: cracks.shear,
-            platen_imbalance: imbalance,
-        });
-        observer.on_record(e, cell.membrane(e), records.last().expect("just pushed"));
-        if let Some(d) = confining_dev.as_mut() {
-            *d = d.max((s3 / confining - 1.0).abs() * 100.0);
-        }
-        if q > peak.0 {
-            peak = (q, strain, records.len() - 1);
-        }
-        if records.len() % PROGRESS_RECORDS == 0 {
-            progress(
-                "loading",
-                strain,
-                q,
-                cracks.tensile,
-                cracks.shear,
-                (strain / strain_limit).min(1.0),
-            );
-        }
-        if peak.0 > servo.peak_min.pa()
-            && records.len() > peak.2 + servo.post_peak_records
-            && q < stop_fraction * peak.0
+        if l.k.is_multiple_of(record_every)
+            && !record(
+                e, cell, &mut l, strain, confining, cracks, observer, progress, scene,
+            )
         {
-            stop_reason = format!(
-                "deviatoric stress fell to {:.0} % of its peak",
-                stop_fraction * 100.0
-            );
             return false;
         }
-        if strain >= strain_limit {
-            stop_reason = format!("axial strain limit {strain_limit}");
-            return false;
+        let go_on = step_end(observer, e, || TestState {
+            stage: Stage::Loading(l.clone()),
+            cracks: cracks.clone(),
+            steps_consolidation,
+            converged,
+            wall_time_before_s: before + t0.elapsed().as_secs_f64(),
+        });
+        if !go_on {
+            l.stop_reason = "interrupted".into();
+            l.interrupted = true;
         }
-        true
+        go_on
     })?;
-    Ok(Loading {
-        records,
-        peak,
-        stop_reason,
-        confining_dev,
-        h0,
-        v0,
-        r_surface0,
-        interrupted,
-    })
+    Ok(l)
+}
+
+/// A record of the loading stage: the stresses and strains now, the peak so far, the stop
+/// rules. False when the test has ended.
+#[allow(clippy::too_many_arguments)]
+fn record(
+    e: &Engine,
+    cell: &Cell,
+    l: &mut Loading,
+    strain: f64,
+    confining: f64,
+    cracks: &Cracks,
+    observer: &mut dyn Observer,
+    progress: Progress,
+    scene: &Scene,
+) -> bool {
+    let servo = &scene.servo;
+    let (zb, zt) = (Cell::z_of(e, 0), Cell::z_of(e, 1));
+    let (sb, st) = cell.platen_stress(e);
+    let s1 = 0.5 * (sb + st);
+    let (s3, radius, vol) = match cell.membrane(e) {
+        Some(c) => (c.transmitted_stress(), c.mean_radius(), c.enclosed_volume()),
+        None => {
+            let r = cell.surface_radius(e);
+            (0.0, r, PI * r * r * (zt - zb))
+        }
+    };
+    let q = s1 - confining;
+    let imbalance = if s1.abs() > 0.0 {
+        (sb - st).abs() / s1.abs()
+    } else {
+        0.0
+    };
+    l.records.push(Record {
+        step: e.steps(),
+        time_s: e.time(),
+        stage: 1,
+        axial_strain: strain,
+        axial_stress_mpa: s1 * 1e-6,
+        deviatoric_stress_mpa: q * 1e-6,
+        confining_stress_mpa: s3 * 1e-6,
+        lateral_strain: (l.r0 - radius) / l.r0,
+        volumetric_strain: (l.v0 - vol) / l.v0,
+        lateral_strain_envelope: (l.r_surface0 - cell.surface_radius(e)) / l.r_surface0,
+        tensile_cracks: cracks.tensile,
+        shear_cracks: cracks.shear,
+        platen_imbalance: imbalance,
+    });
+    observer.on_record(e, cell.membrane(e), l.records.last().expect("just pushed"));
+    if let Some(d) = l.confining_dev.as_mut() {
+        *d = d.max((s3 / confining - 1.0).abs() * 100.0);
+    }
+    if q > l.peak.0 {
+        l.peak = (q, strain, l.records.len() - 1);
+    }
+    if l.records.len().is_multiple_of(PROGRESS_RECORDS) {
+        progress(
+            "loading",
+            strain,
+            q,
+            cracks.tensile,
+            cracks.shear,
+            (strain / scene.strain_limit).min(1.0),
+        );
+    }
+    if l.peak.0 > servo.peak_min.pa()
+        && l.records.len() > l.peak.2 + servo.post_peak_records
+        && q < scene.stop_fraction * l.peak.0
+    {
+        l.stop_reason = format!(
+            "deviatoric stress fell to {:.0} % of its peak",
+            scene.stop_fraction * 100.0
+        );
+        return false;
+    }
+    if strain >= scene.strain_limit {
+        l.stop_reason = format!("axial strain limit {}", scene.strain_limit);
+        return false;
+    }
+    true
 }
 
 /// E [GPa] and ν: least-squares slopes of q and of the envelope's lateral strain against axial
 /// strain over the pre-peak records with q in `window` × the peak; and the mean platen imbalance
 /// up to the peak.
 fn figures(records: &[Record], peak: (f64, f64, usize), window: [f64; 2]) -> (f64, f64, f64) {
-    let pre: Vec<&Record> = records[..=peak.2.min(records.len().saturating_sub(1))]
-        .iter()
-        .collect();
+    let pre: Vec<&Record> = up_to(records, peak.2).iter().collect();
     let win: Vec<&Record> = pre
         .iter()
         .copied()
@@ -611,6 +823,12 @@ fn figures(records: &[Record], peak: (f64, f64, usize), window: [f64; 2]) -> (f6
         pre.iter().map(|r| r.platen_imbalance).sum::<f64>() / pre.len() as f64
     };
     (young, poisson, imb_mean)
+}
+
+/// The records up to and including index `k` (all of them if there are fewer; none of none: a test
+/// stopped before its first record has no peak).
+pub fn up_to(records: &[Record], k: usize) -> &[Record] {
+    &records[..records.len().min(k.saturating_add(1))]
 }
 
 /// Least-squares slope of y against x (NaN with fewer than two points).

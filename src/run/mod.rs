@@ -18,6 +18,7 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 
+pub mod checkpoint;
 pub mod observers;
 pub mod sensors;
 
@@ -58,9 +59,12 @@ pub struct RunOptions {
     /// [`RunError::Interrupted`].
     pub stop: Option<Arc<std::sync::atomic::AtomicUsize>>,
     /// Resume a run in `out`: a pressure whose folder holds a finished test's `summary.json` is
-    /// kept and skipped; the others run (again) from their start. The caller makes sure the
-    /// folder is this scene's.
+    /// kept and skipped; one with a checkpoint goes on from it; the others run (again) from
+    /// their start. The caller makes sure the folder is this scene's.
     pub resume: bool,
+    /// Write a checkpoint of the running test this often (and at a graceful stop, always, when
+    /// there is a folder); with `resume`, a test with a checkpoint goes on from it.
+    pub checkpoint_every: Option<std::time::Duration>,
 }
 
 /// The default size guard: 2,000,000 spheres (the engine's flat arrays, neighbour and bond
@@ -101,6 +105,19 @@ pub enum RunEvent<'a> {
     },
     /// A resumed run kept the finished test in `dir`.
     Kept { confining: Stress, dir: &'a Path },
+    /// A test goes on from its checkpoint (the stage it was in, the step).
+    Resumed {
+        confining: Stress,
+        stage: &'a str,
+        step: u64,
+    },
+    /// A checkpoint was written: the stage and step it holds, its size and the time it took.
+    Checkpointed {
+        stage: &'a str,
+        step: u64,
+        bytes: u64,
+        seconds: f64,
+    },
     /// A test finished (and its files, if any, are written in `dir`).
     TestDone {
         results: &'a TestResults,
@@ -138,6 +155,10 @@ pub enum RunError {
         sigma3_mpa: f64,
         dir: Option<PathBuf>,
     },
+    #[error("interrupted (signal {signal}) before the test at σ3 = {sigma3_mpa} MPa began; the tests finished before it are written")]
+    InterruptedBefore { signal: usize, sigma3_mpa: f64 },
+    #[error("checkpoint {0}")]
+    Checkpoint(String),
     #[error("cannot create run folder {path}: {source}")]
     Folder {
         path: PathBuf,
@@ -191,6 +212,14 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
     let mut tests = Vec::new();
     let mut rows = Vec::new();
     for &s3 in &scene.confining {
+        // a signal during the pack or the previous test's AE and sensor work: no new test starts
+        let signal = stop_signal(opts);
+        if signal != 0 {
+            return Err(RunError::InterruptedBefore {
+                signal,
+                sigma3_mpa: s3.mpa(),
+            });
+        }
         let dir = opts.out.as_ref().map(|o| {
             if several {
                 o.join(format!("cp{}", s3.mpa()))
@@ -222,10 +251,7 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
             if let Some(d) = &dir {
                 crate::output::run_files::write_test(d, scene, &specimen.pack, &t)?;
             }
-            let signal = opts
-                .stop
-                .as_ref()
-                .map_or(0, |s| s.load(std::sync::atomic::Ordering::Relaxed));
+            let signal = stop_signal(opts);
             return Err(RunError::Interrupted {
                 signal,
                 sigma3_mpa: s3.mpa(),
@@ -244,6 +270,8 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
         }
         if let Some(d) = &dir {
             crate::output::run_files::write_test(d, scene, &specimen.pack, &t)?;
+            // finished: its outputs are the result, the checkpoint has no more use
+            checkpoint::remove(d)?;
         }
         emit(
             opts,
@@ -271,6 +299,21 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
         tests,
         table_md,
     })
+}
+
+/// The hash of the effective scene (every override applied): what a run folder's marker and a
+/// checkpoint name the run by.
+pub fn scene_hash(scene: &Scene) -> Result<String, RunError> {
+    let json = serde_json::to_string(scene)
+        .map_err(|e| RunError::Checkpoint(format!("encoding the scene: {e}")))?;
+    Ok(crate::hash::fnv_hex(json.as_bytes()))
+}
+
+/// The signal that asked the run to stop, 0 if none.
+fn stop_signal(opts: &RunOptions) -> usize {
+    opts.stop
+        .as_ref()
+        .map_or(0, |s| s.load(std::sync::atomic::Ordering::Relaxed))
 }
 
 /// Whether a finished test is a result: its consolidation converged, the specimen kept its
@@ -401,8 +444,16 @@ pub fn run_test(
     opts: &RunOptions,
     dir: Option<&Path>,
 ) -> Result<TestResults, RunError> {
-    let confinement = make_confinement(scene, s3)?;
     let bulk_density = specimen.pack.bulk_density_kg_m3;
+    let hash = scene_hash(scene)?;
+    let resumed = match (dir, opts.resume) {
+        (Some(d), true) => checkpoint::read(d, &hash, s3.pa())?,
+        _ => None,
+    };
+    let (ae_state, ae_wall) = match &resumed {
+        Some(b) => (b.ae.clone(), b.ae_wall_time_s),
+        None => (None, 0.0),
+    };
     let ae = match &scene.ae {
         Some(a) => {
             let mut cfg = AeConfig::new(ShearWaveSpeed::Elastic {
@@ -413,7 +464,18 @@ pub fn run_test(
             cfg.crack_speed_fraction = a.crack_speed_fraction;
             cfg.same_event_rule = a.same_event_rule;
             cfg.mw_constant = a.mw_constant;
-            Some(AeObserver::new(AeMonitor::new(cfg)?))
+            let monitor = match ae_state {
+                Some(st) => AeMonitor::with_state(cfg, st)?,
+                None if resumed.is_some() => {
+                    return Err(RunError::Checkpoint(
+                        "holds no AE state, but the scene has an [ae] section".into(),
+                    ))
+                }
+                None => AeMonitor::new(cfg)?,
+            };
+            let mut o = AeObserver::new(monitor);
+            o.wall_time_s = ae_wall;
+            Some(o)
         }
         None => None,
     };
@@ -441,15 +503,26 @@ pub fn run_test(
         (None, _) => None,
     };
     let track_energy = mcap.is_some();
-    let stream = match dir {
-        Some(d) => Some(crate::output::stream::StreamFiles::create(d)?),
-        None => None,
+    let stream = match (dir, resumed.as_ref().and_then(|b| b.stream.as_ref())) {
+        (Some(d), Some(at)) => Some(crate::output::stream::StreamFiles::resume(d, at)?),
+        (Some(d), None) => Some(crate::output::stream::StreamFiles::create(d)?),
+        (None, _) => None,
     };
+    let checkpoints = dir.map(|d| observers::Checkpoints {
+        dir: d.to_path_buf(),
+        scene_hash: hash.clone(),
+        confining_pa: s3.pa(),
+        every: opts.checkpoint_every,
+        last: std::time::Instant::now(),
+        on_event: opts.on_event.clone(),
+        error: None,
+    });
     let mut obs = RunObservers {
         ae,
         mcap,
         stop: opts.stop.clone(),
         stream,
+        checkpoints,
     };
     let on_event = opts.on_event.clone();
     let progress = move |stage: &str, strain: f64, q: f64, nt: usize, ns: usize, frac: f64| {
@@ -465,23 +538,51 @@ pub fn run_test(
             });
         }
     };
-    let out = crate::procedure::triaxial::run_test(
-        scene,
-        &specimen.particles,
-        &specimen.bonds,
-        s3,
-        confinement,
-        opts.threads,
-        &progress,
-        &mut obs,
-        track_energy,
-    )?;
+    let out = match resumed {
+        Some(b) => {
+            emit(
+                opts,
+                &RunEvent::Resumed {
+                    confining: s3,
+                    stage: b.test.stage_name(),
+                    step: b.engine.steps(),
+                },
+            );
+            crate::procedure::triaxial::resume_test(
+                scene,
+                &specimen.particles,
+                b.engine,
+                b.membrane,
+                b.test,
+                s3,
+                opts.threads,
+                &progress,
+                &mut obs,
+                track_energy,
+            )?
+        }
+        None => crate::procedure::triaxial::run_test(
+            scene,
+            &specimen.particles,
+            &specimen.bonds,
+            s3,
+            make_confinement(scene, s3)?,
+            opts.threads,
+            &progress,
+            &mut obs,
+            track_energy,
+        )?,
+    };
     let RunObservers {
         ae,
         mut mcap,
         stream,
+        checkpoints,
         ..
     } = obs;
+    if let Some(e) = checkpoints.and_then(|c| c.error) {
+        return Err(e);
+    }
     if let Some(st) = stream {
         st.finish()?;
     }

@@ -5,7 +5,10 @@ use crate::engine::membrane::Membrane;
 use crate::engine::Engine;
 use crate::output::stream::StreamFiles;
 use crate::output::McapObserver;
-use crate::procedure::triaxial::{Observer, Record};
+use crate::procedure::triaxial::{Observer, Record, TestState};
+use crate::run::{checkpoint, EventSink, RunError, RunEvent};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 /// The AE model after every step, with the wall time it takes.
 pub struct AeObserver {
@@ -39,6 +42,21 @@ pub struct RunObservers {
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
     /// The streamed CSV files (a run with an output folder).
     pub stream: Option<StreamFiles>,
+    /// Where and how often the test's checkpoints go (a run with an output folder).
+    pub checkpoints: Option<Checkpoints>,
+}
+
+/// The checkpoints of one test ([`checkpoint`]).
+pub struct Checkpoints {
+    pub dir: PathBuf,
+    pub scene_hash: String,
+    pub confining_pa: f64,
+    /// None: only at a graceful stop.
+    pub every: Option<Duration>,
+    pub last: Instant,
+    pub on_event: Option<EventSink>,
+    /// The first failure to write one: the test stops, and the run reports it.
+    pub error: Option<RunError>,
 }
 
 impl Observer for RunObservers {
@@ -66,8 +84,61 @@ impl Observer for RunObservers {
         }
     }
     fn stop_requested(&self) -> bool {
-        self.stop
+        self.checkpoints.as_ref().is_some_and(|c| c.error.is_some())
+            || self
+                .stop
+                .as_ref()
+                .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed) != 0)
+    }
+    fn checkpoint_due(&mut self) -> bool {
+        self.checkpoints
             .as_ref()
-            .is_some_and(|s| s.load(std::sync::atomic::Ordering::Relaxed) != 0)
+            .is_some_and(|c| c.every.is_some_and(|d| c.last.elapsed() >= d))
+    }
+    fn checkpoint(&mut self, e: &Engine, state: &TestState) {
+        let Some(c) = self.checkpoints.as_mut() else {
+            return;
+        };
+        if c.error.is_some() {
+            return;
+        }
+        let t = Instant::now();
+        let stream = match self.stream.as_mut().map(|s| s.position()).transpose() {
+            Ok(p) => p,
+            Err(err) => {
+                c.error = Some(RunError::Checkpoint(format!(
+                    "not written: the streamed files: {err}"
+                )));
+                return;
+            }
+        };
+        let snapshot = e.snapshot();
+        let membrane = e
+            .boundaries()
+            .first()
+            .and_then(|b| b.as_any().downcast_ref::<Membrane>());
+        let ae = self.ae.as_ref().map(|a| a.monitor.state());
+        let body = checkpoint::BodyRef {
+            engine: &snapshot,
+            membrane,
+            test: state,
+            ae: ae.as_ref(),
+            ae_wall_time_s: self.ae.as_ref().map_or(0.0, |a| a.wall_time_s),
+            stream,
+        };
+        match checkpoint::write(&c.dir, &c.scene_hash, c.confining_pa, &body) {
+            Ok(bytes) => {
+                if let Some(f) = &c.on_event {
+                    f(&RunEvent::Checkpointed {
+                        stage: state.stage_name(),
+                        step: e.steps(),
+                        bytes,
+                        seconds: t.elapsed().as_secs_f64(),
+                    });
+                }
+            }
+            Err(err) => c.error = Some(err),
+        }
+        c.last = Instant::now();
     }
 }
