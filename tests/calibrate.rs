@@ -614,3 +614,128 @@ fn a_parameter_held_at_its_bound_leaves_the_step_to_the_others() {
     // σ̄c alone closes the residual: Δσ̄c = 0.05 / 0.01 = 5 MPa (float rounding of an SVD: 1e-9)
     assert!((step[1] - 20.0).abs() < 1e-9, "{step:?}");
 }
+
+/// The band step on a linear response with a known answer: only the E level is off (+8 %, E linear
+/// in the modulus x₀: r₀ = x₀/20 − 1, and the worst pressure's E error r₇ = r₀ with it); every other
+/// target sits at its centre. The band's margin (score ≤ BAND_TARGET = 0.8) means |r₀| ≤ 0.04, so
+/// the shortest step is Δx₀ = −0.8 exactly (x₀ 21.6 → 20.8), of scaled length 0.8/(0.2·21.6) =
+/// 0.185, half the Newton step's (which zeroes r₀: x₀ → 20). The search is a seeded sample plus a
+/// local refinement: its step ends on the band's edge (x₀ = 20.8: a shorter step along x₀ leaves
+/// the band, a longer one is not the shortest; measured 20.7993), and moves the parameters that do
+/// not matter a little (what the random refinements left: 0.193 long in all, measured), so its
+/// length is checked against the shortest with a 10 % allowance and against the Newton step's.
+/// Farther out (E +30 %, radius 0.5), no step in the region reaches the band: the step is the one
+/// of the lowest predicted score, along −x₀ to the region's edge.
+#[test]
+fn the_band_step_is_the_shortest_predicted_into_the_band() {
+    use demae::calibrate::{band_step, newton_step, Jacobian, BAND_TARGET, M, N};
+    let m = Method::default();
+    let tol = m.tolerances;
+    let mut jac: Jacobian = [[0.0; N]; M];
+    jac[0][0] = 1.0 / 20.0;
+    jac[7][0] = 1.0 / 20.0;
+    let x: Vector = [21.6, 10.0, 1.0, 40.0, 3.0, 0.5];
+    let r0 = 21.6 / 20.0 - 1.0;
+    // the ratio's ends at the band's centre (in ln), the rest zero
+    let centre = 0.5 * (tol.ratio_band.0.ln() + tol.ratio_band.1.ln());
+    let r = res(&[(0, r0), (7, r0), (3, centre), (8, centre), (9, centre)]);
+    let predicted = |xn: &Vector| {
+        let mut rn = r;
+        for i in 0..M {
+            rn[i] += (0..N).map(|k| jac[i][k] * (xn[k] - x[k])).sum::<f64>();
+        }
+        tol.band_score(&rn)
+    };
+    assert!((tol.band_score(&r) - 1.6).abs() < 1e-12);
+    let step = band_step(&x, &r, &jac, &m, 1.0);
+    let newton = newton_step(&x, &r, &jac, &m, 1.0);
+    let (ls, ln) = (scaled_length(&x, &step, &m), scaled_length(&x, &newton, &m));
+    assert!(predicted(&step) <= BAND_TARGET + 1e-12, "{step:?}");
+    assert!((step[0] - 20.8).abs() < 0.005, "{step:?}");
+    let shortest = 0.8 / (0.2 * 21.6);
+    assert!(
+        ls >= shortest - 1e-9 && ls < 1.1 * shortest,
+        "length {ls}, step {step:?}"
+    );
+    assert!((ln - 2.0 * shortest).abs() < 1e-9, "Newton length {ln}");
+
+    let x2: Vector = [26.0, 10.0, 1.0, 40.0, 3.0, 0.5];
+    let r2v = 0.3;
+    let r2 = res(&[(0, r2v), (7, r2v), (3, centre), (8, centre), (9, centre)]);
+    let step2 = band_step(&x2, &r2, &jac, &m, 0.5);
+    // the edge of the region along −x₀: Δx₀ = −0.5 · 0.2 · 26 = −2.6, the score (0.3 − 0.13)/0.05
+    assert!(scaled_length(&x2, &step2, &m) <= 0.5 + 1e-9);
+    assert!((step2[0] - 23.4).abs() < 0.005, "{step2:?}");
+}
+
+/// A calibration killed (SIGKILL) while a run is under way, after that run wrote a checkpoint
+/// (`--checkpoint-every-min 0.0005`: every 30 ms), and then called again with the same folder:
+/// it keeps the runs it had finished, goes on with the unfinished one from its checkpoint, and
+/// ends with the rows of an uninterrupted calibration (wall times aside); the work folder is
+/// empty at the end.
+#[test]
+fn a_killed_calibration_goes_on_from_its_checkpoints() {
+    let d = tmp("kill");
+    let scene = tiny_scene(&d);
+    let reference = d.join("reference");
+    let mut o = driver::Options::new(reference.clone());
+    o.resolution = 1.0;
+    o.max_iterations = 0;
+    driver::calibrate(&scene, &o).unwrap();
+    let out = d.join("run");
+    let cmd = || {
+        let mut c = Command::new(env!("CARGO_BIN_EXE_demae"));
+        c.arg("calibrate")
+            .arg(&scene)
+            .arg("--out")
+            .arg(&out)
+            .args(["--resolution", "1", "--max-iterations", "0", "--quiet"])
+            .args(["--checkpoint-every-min", "0.0005"]);
+        c
+    };
+    let mut child = cmd().spawn().unwrap();
+    // a checkpoint of a run under way, and one run finished before it
+    let found = |dir: &Path| -> bool {
+        let Ok(points) = std::fs::read_dir(dir.join("work")) else {
+            return false;
+        };
+        points.flatten().any(|p| {
+            std::fs::read_dir(p.path()).is_ok_and(|tests| {
+                tests
+                    .flatten()
+                    .any(|t| t.path().join("checkpoint.bin").exists())
+            })
+        })
+    };
+    let t0 = std::time::Instant::now();
+    while !(found(&out) && rows_or_none(&out).is_some_and(|r| r.len() >= 3)) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the calibration ended first"
+        );
+        assert!(t0.elapsed().as_secs() < 600, "no checkpoint in 10 minutes");
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    Command::new("kill")
+        .args(["-KILL", &child.id().to_string()])
+        .status()
+        .unwrap();
+    child.wait().unwrap();
+    assert!(found(&out), "a checkpoint to go on from");
+    let kept = rows(&out).len();
+    assert!(cmd().status().unwrap().success());
+    assert_eq!(
+        rows(&out),
+        rows(&reference),
+        "kept {kept} rows before the kill"
+    );
+    let left: Vec<_> = std::fs::read_dir(out.join("work"))
+        .map(|d| d.flatten().map(|e| e.path()).collect())
+        .unwrap_or_default();
+    assert!(left.is_empty(), "{left:?}");
+}
+
+/// runs.csv's rows without the wall-time column, if the file is there.
+fn rows_or_none(dir: &Path) -> Option<Vec<String>> {
+    dir.join("runs.csv").exists().then(|| rows(dir))
+}

@@ -52,6 +52,8 @@ pub struct Options {
     /// An earlier calibration's folder: start from its best point with its Jacobian (no design).
     pub start: Option<PathBuf>,
     pub progress: Option<Progress>,
+    /// How often each running evaluation writes a checkpoint (into `out/work`).
+    pub checkpoint_every: std::time::Duration,
 }
 
 impl Options {
@@ -69,6 +71,7 @@ impl Options {
             program: PathBuf::from("demae"),
             start: None,
             progress: None,
+            checkpoint_every: CHECKPOINT_EVERY,
         }
     }
 }
@@ -107,11 +110,21 @@ pub struct Calibration {
     pub wall_time_s: f64,
 }
 
+/// How often an evaluation with a work folder writes a checkpoint of each running test, unless
+/// told otherwise ([`Options::checkpoint_every`]).
+pub const CHECKPOINT_EVERY: std::time::Duration = std::time::Duration::from_secs(60);
+
 /// One evaluation: the scene with `p` at `resolution`, at each of `pressures` [MPa], without
-/// the AE model, sensors, MCAP or files (the crack counts come from the procedure). The pack is
-/// read from (or written to) `cache`; with `parallel` > 1 the pressures run that many at a time,
-/// one thread each, on the same specimen (the results are those of one thread after another:
-/// a run's results do not depend on its thread count).
+/// the AE model, sensors, MCAP or result files (the crack counts come from the procedure). The
+/// pack is read from (or written to) `cache`; with `parallel` > 1 the pressures run that many at
+/// a time, one thread each, on the same specimen (the results are those of one thread after
+/// another: a run's results do not depend on its thread count). With `work` (a folder, an
+/// interval), each test streams its records and writes a checkpoint that often into `cp<σ3>` of
+/// the folder, and goes on
+/// from a checkpoint it finds there (a killed calibration resumes its unfinished runs); the
+/// folder is removed when the test has finished. A test that went wrong
+/// ([`crate::run::integrity`]) is an error.
+#[allow(clippy::too_many_arguments)]
 pub fn evaluate(
     scene: &Scene,
     p: &Params,
@@ -120,6 +133,7 @@ pub fn evaluate(
     threads: Option<usize>,
     cache: Option<&Path>,
     parallel: usize,
+    work: Option<(&Path, std::time::Duration)>,
 ) -> Result<(Vec<PressureResult>, f64), CalibrateError> {
     let t0 = Instant::now();
     let mut scene = scene
@@ -135,6 +149,8 @@ pub fn evaluate(
     let opts = RunOptions {
         threads: if parallel > 1 { Some(1) } else { threads },
         cache: cache.map(Path::to_path_buf),
+        resume: work.is_some(),
+        checkpoint_every: work.map(|w| w.1),
         ..Default::default()
     };
     let failed = |source| CalibrateError::Run {
@@ -150,21 +166,14 @@ pub fn evaluate(
             sc.spawn(|| loop {
                 let i = next.fetch_add(1, std::sync::atomic::Ordering::SeqCst);
                 let Some(&s3) = pressures.get(i) else { return };
-                let res = run_test(&scene, &specimen, Stress::from_mpa(s3), &opts, None).map(|t| {
-                    let s = &t.output.summary;
-                    PressureResult {
-                        sigma3_mpa: s3,
-                        q_peak_mpa: s.peak_deviatoric_mpa,
-                        e_gpa: s.young_modulus_gpa,
-                        nu: s.poisson_ratio,
-                        tensile: s.tensile_cracks,
-                        shear: s.shear_cracks,
-                    }
-                });
+                let res = evaluate_one(&scene, &specimen, s3, &opts, work.map(|w| w.0));
                 *slots[i].lock().expect("slot") = Some(res);
             });
         }
     });
+    if let Some((w, _)) = work {
+        let _ = std::fs::remove_dir(w); // its test folders are gone when they all finished
+    }
     let mut per = Vec::new();
     for slot in slots {
         match slot.into_inner().expect("slot") {
@@ -174,6 +183,43 @@ pub fn evaluate(
         }
     }
     Ok((per, t0.elapsed().as_secs_f64()))
+}
+
+/// One test of an evaluation (see [`evaluate`]).
+fn evaluate_one(
+    scene: &Scene,
+    specimen: &crate::run::Specimen,
+    s3: f64,
+    opts: &RunOptions,
+    work: Option<&Path>,
+) -> Result<PressureResult, crate::run::RunError> {
+    let dir = work.map(|w| w.join(format!("cp{s3}")));
+    if let Some(d) = &dir {
+        std::fs::create_dir_all(d).map_err(|source| crate::run::RunError::Folder {
+            path: d.clone(),
+            source,
+        })?;
+    }
+    let t = run_test(scene, specimen, Stress::from_mpa(s3), opts, dir.as_deref())?;
+    let s = &t.output.summary;
+    if let Err(reason) = crate::run::integrity(scene, s) {
+        return Err(crate::run::RunError::TestFailed {
+            sigma3_mpa: s3,
+            reason,
+            dir: None,
+        });
+    }
+    if let Some(d) = &dir {
+        let _ = std::fs::remove_dir_all(d);
+    }
+    Ok(PressureResult {
+        sigma3_mpa: s3,
+        q_peak_mpa: s.peak_deviatoric_mpa,
+        e_gpa: s.young_modulus_gpa,
+        nu: s.poisson_ratio,
+        tensile: s.tensile_cracks,
+        shear: s.shear_cracks,
+    })
 }
 
 /// `calibrate-run`: one evaluation written as a [`JobResult`] JSON file (atomically).
@@ -192,7 +238,19 @@ pub fn run_job(
     let text = read(scene_path)?;
     let base = Scene::from_file(scene_path)?;
     let scene = calibrated_scene(&text, scene_path, &base, params)?;
-    let (per, wall) = evaluate(&scene, params, pressures, resolution, threads, cache, 1)?;
+    // the job's own work folder beside its result file: a killed job run again goes on
+    let work = out.with_extension("work");
+    let (per, wall) = evaluate(
+        &scene,
+        params,
+        pressures,
+        resolution,
+        threads,
+        cache,
+        1,
+        Some((&work, CHECKPOINT_EVERY)),
+    )?;
+    let _ = std::fs::remove_dir_all(&work);
     let job = JobResult {
         iteration,
         label: label.to_string(),
@@ -233,12 +291,7 @@ fn read(path: &Path) -> Result<String, CalibrateError> {
 
 /// FNV-1a 64-bit.
 fn fnv(text: &str) -> String {
-    let mut h: u64 = 0xcbf29ce484222325;
-    for b in text.bytes() {
-        h ^= b as u64;
-        h = h.wrapping_mul(0x100000001b3);
-    }
-    format!("{h:016x}")
+    crate::hash::fnv_hex(text.as_bytes())
 }
 
 /// The iteration state (`state.json`).
@@ -716,6 +769,7 @@ fn run_points(
                 let Some(p) = pts.get(i) else { return };
                 let params = Params::from_vec(p.x);
                 let cache = o.out.join("packs");
+                let work = o.out.join("work").join(&p.label);
                 let res = make(&params)
                     .and_then(|scene| {
                         evaluate(
@@ -726,6 +780,7 @@ fn run_points(
                             threads,
                             Some(&cache),
                             parallel,
+                            Some((&work, o.checkpoint_every)),
                         )
                     })
                     .map_err(|e| match e {

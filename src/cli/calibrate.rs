@@ -44,6 +44,10 @@ pub struct CalibrateArgs {
     /// No progress messages.
     #[arg(long)]
     pub quiet: bool,
+    /// Each running evaluation writes a checkpoint this often (into DIR/work): a killed
+    /// calibration run again goes on from them.
+    #[arg(long, value_name = "N", default_value_t = 1.0)]
+    pub checkpoint_every_min: f64,
 }
 
 #[derive(clap::Args)]
@@ -86,7 +90,14 @@ pub fn run(a: &CalibrateArgs) -> anyhow::Result<()> {
     if !(a.resolution > 0.0 && a.resolution.is_finite()) {
         bail!("--resolution = {}: must be a positive number", a.resolution);
     }
+    if !(a.checkpoint_every_min > 0.0 && a.checkpoint_every_min * 60.0 < 1e9) {
+        bail!(
+            "--checkpoint-every-min = {}: must be a positive number of minutes",
+            a.checkpoint_every_min
+        );
+    }
     let mut o = driver::Options::new(a.out.clone());
+    o.checkpoint_every = std::time::Duration::from_secs_f64(a.checkpoint_every_min * 60.0);
     o.lab = a.lab.clone();
     o.resolution = a.resolution;
     o.max_iterations = a.max_iterations;
