@@ -425,3 +425,44 @@ fn a_test_stopped_in_consolidation_resumes_to_the_same_outputs() {
     assert!(resume(&scene, &out, &cache).success());
     same_outputs(&reference, &out);
 }
+
+/// A full disk and an unwritable folder are clear errors. The disk: the checkpoint's temporary
+/// file is a link to /dev/full, where every write fails with ENOSPC, as on a full disk: the run
+/// stops at once with exit 1 and an error that names the file and the cause (no panic, no
+/// summary.json; the streamed files keep what was written). The folder: an --out below a file.
+#[test]
+fn a_full_disk_and_an_unwritable_folder_are_clear_errors() {
+    let d = tmp("full");
+    let scene = slow_scene(&d, "5.0");
+    let out = d.join("run");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink("/dev/full", out.join("checkpoint.bin.tmp")).unwrap();
+    let run = |out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_demae"))
+            .arg("triaxial")
+            .arg(&scene)
+            .args(["--quiet", "--out"])
+            .arg(out)
+            .arg("--cache")
+            .arg(d.join("cache"))
+            .args(["--checkpoint-every-min", "0.0005"])
+            .output()
+            .unwrap()
+    };
+    let o = run(&out);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("checkpoint.bin.tmp") && err.contains("No space left on device"),
+        "{err}"
+    );
+    assert!(!err.contains("panicked"), "{err}");
+    assert!(!out.join("summary.json").exists());
+    check_csv(&out.join("stress_strain.csv"));
+
+    let o = run(&scene.join("run"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(err.contains("cannot create run folder"), "{err}");
+    assert!(!err.contains("panicked"), "{err}");
+}
