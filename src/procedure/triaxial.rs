@@ -482,7 +482,8 @@ fn drive(
         &mut st.stage,
         Stage::Consolidation(Consolidation::default()),
     );
-    let load = match stage {
+    // what is left of consolidation, then loading (none if the test stopped before it)
+    let loading = match stage {
         Stage::Consolidation(c) => {
             let (c, stopped) = consolidate(
                 e,
@@ -498,24 +499,12 @@ fn drive(
             st.steps_consolidation = c.k;
             st.converged = c.k < scene.servo.max_consolidation_steps && !stopped;
             stopped_in_consolidation = stopped;
-            if stopped {
-                Loading::interrupted_before(e, cell)
-            } else {
-                let l = Loading::start(e, cell, scene);
-                load(
-                    e,
-                    cell,
-                    confining.pa(),
-                    l,
-                    &mut st,
-                    observer,
-                    progress,
-                    t0,
-                    scene,
-                )?
-            }
+            (!stopped).then(|| Loading::start(e, cell, scene))
         }
-        Stage::Loading(l) => load(
+        Stage::Loading(l) => Some(l),
+    };
+    let load = match loading {
+        Some(l) => load(
             e,
             cell,
             confining.pa(),
@@ -526,6 +515,7 @@ fn drive(
             t0,
             scene,
         )?,
+        None => Loading::interrupted_before(e, cell),
     };
     let interrupted_stage = if load.interrupted {
         let stage = if stopped_in_consolidation {

@@ -450,58 +450,13 @@ pub fn run_test(
         (Some(d), true) => checkpoint::read(d, &hash, s3.pa())?,
         _ => None,
     };
-    let (ae_state, ae_wall) = match &resumed {
-        Some(b) => (b.ae.clone(), b.ae_wall_time_s),
-        None => (None, 0.0),
-    };
-    let ae = match &scene.ae {
-        Some(a) => {
-            let mut cfg = AeConfig::new(ShearWaveSpeed::Elastic {
-                young_pa: a.shear_wave_young,
-                poisson: a.shear_wave_poisson,
-                density_kg_m3: bulk_density,
-            });
-            cfg.crack_speed_fraction = a.crack_speed_fraction;
-            cfg.same_event_rule = a.same_event_rule;
-            cfg.mw_constant = a.mw_constant;
-            let monitor = match ae_state {
-                Some(st) => AeMonitor::with_state(cfg, st)?,
-                None if resumed.is_some() => {
-                    return Err(RunError::Checkpoint(
-                        "holds no AE state, but the scene has an [ae] section".into(),
-                    ))
-                }
-                None => AeMonitor::new(cfg)?,
-            };
-            let mut o = AeObserver::new(monitor);
-            o.wall_time_s = ae_wall;
-            Some(o)
-        }
-        None => None,
-    };
+    let ae = ae_observer(scene, bulk_density, resumed.as_ref())?;
     // the array is read once, before the test, so that a bad file fails before the long run
     let array = match &scene.sensors {
         Some(s) => Some(sensors::load_array(scene, &s.array)?),
         None => None,
     };
-    let mcap = match (&scene.output.mcap, dir) {
-        (Some(settings), Some(d)) => {
-            let glyphs = array.as_ref().map_or_else(Vec::new, sensor_glyphs);
-            Some(
-                McapObserver::create(
-                    &d.join("run.mcap"),
-                    settings,
-                    &specimen.particles.pos,
-                    scene.radius,
-                    s3,
-                    &glyphs,
-                )
-                .map_err(OutputError::from)?,
-            )
-        }
-        (Some(_), None) => return Err(RunError::McapWithoutFolder),
-        (None, _) => None,
-    };
+    let mcap = mcap_observer(scene, specimen, s3, dir, array.as_ref())?;
     let track_energy = mcap.is_some();
     let stream = match (dir, resumed.as_ref().and_then(|b| b.stream.as_ref())) {
         (Some(d), Some(at)) => Some(crate::output::stream::StreamFiles::resume(d, at)?),
@@ -587,24 +542,7 @@ pub fn run_test(
         st.finish()?;
     }
     let s = &out.summary;
-    let ae = ae.map(|a| {
-        let wall = a.wall_time_s;
-        let catalogue = a.monitor.finish();
-        let peak_idx = out.peak_record();
-        let peak_time = out.records.get(peak_idx).map_or(0.0, |r| r.time_s);
-        let hist: Vec<(f64, f64)> = out
-            .records
-            .iter()
-            .map(|r| (r.time_s, r.deviatoric_stress_mpa * 1e6))
-            .collect();
-        let timing = stats::timing_fractions(&catalogue.events, &hist, peak_time).ok();
-        let summary = stats::summarise(&catalogue, timing);
-        AeResults {
-            catalogue,
-            summary,
-            wall_time_fraction: wall / s.wall_time_s.max(1e-9),
-        }
-    });
+    let ae = ae.map(|a| ae_results(a, &out));
     let sensors = match (&scene.sensors, &array, &ae) {
         (Some(settings), Some(array), Some(a)) => Some(sensors::apply(
             scene,
@@ -632,6 +570,87 @@ pub fn run_test(
         sensors,
         mcap,
     })
+}
+
+/// The MCAP writer the scene asks for (its file in `dir`).
+fn mcap_observer(
+    scene: &Scene,
+    specimen: &Specimen,
+    s3: Stress,
+    dir: Option<&Path>,
+    array: Option<&crate::sensors::SensorArray>,
+) -> Result<Option<McapObserver>, RunError> {
+    match (&scene.output.mcap, dir) {
+        (Some(settings), Some(d)) => {
+            let glyphs = array.map_or_else(Vec::new, sensor_glyphs);
+            Ok(Some(
+                McapObserver::create(
+                    &d.join("run.mcap"),
+                    settings,
+                    &specimen.particles.pos,
+                    scene.radius,
+                    s3,
+                    &glyphs,
+                )
+                .map_err(OutputError::from)?,
+            ))
+        }
+        (Some(_), None) => Err(RunError::McapWithoutFolder),
+        (None, _) => Ok(None),
+    }
+}
+
+/// The AE observer the scene asks for, in the state of the checkpoint `resumed` if there is one.
+fn ae_observer(
+    scene: &Scene,
+    bulk_density: f64,
+    resumed: Option<&checkpoint::Body>,
+) -> Result<Option<AeObserver>, RunError> {
+    let Some(a) = &scene.ae else {
+        return Ok(None);
+    };
+    let mut cfg = AeConfig::new(ShearWaveSpeed::Elastic {
+        young_pa: a.shear_wave_young,
+        poisson: a.shear_wave_poisson,
+        density_kg_m3: bulk_density,
+    });
+    cfg.crack_speed_fraction = a.crack_speed_fraction;
+    cfg.same_event_rule = a.same_event_rule;
+    cfg.mw_constant = a.mw_constant;
+    let (monitor, wall) = match resumed {
+        Some(b) => match &b.ae {
+            Some(st) => (AeMonitor::with_state(cfg, st.clone())?, b.ae_wall_time_s),
+            None => {
+                return Err(RunError::Checkpoint(
+                    "holds no AE state, but the scene has an [ae] section".into(),
+                ))
+            }
+        },
+        None => (AeMonitor::new(cfg)?, 0.0),
+    };
+    let mut o = AeObserver::new(monitor);
+    o.wall_time_s = wall;
+    Ok(Some(o))
+}
+
+/// The AE catalogue of a finished test and its statistics.
+fn ae_results(a: AeObserver, out: &TestOutput) -> AeResults {
+    let wall = a.wall_time_s;
+    let catalogue = a.monitor.finish();
+    let peak_idx = out.peak_record();
+    let peak_time = out.records.get(peak_idx).map_or(0.0, |r| r.time_s);
+    let hist: Vec<(f64, f64)> = out
+        .records
+        .iter()
+        .map(|r| (r.time_s, r.deviatoric_stress_mpa * 1e6))
+        .collect();
+    let timing = stats::timing_fractions(&catalogue.events, &hist, peak_time).ok();
+    let summary = stats::summarise(&catalogue, timing);
+    AeResults {
+        catalogue,
+        summary,
+        wall_time_fraction: wall / out.summary.wall_time_s.max(1e-9),
+    }
 }
 
 /// The sensors of the array as MCAP glyphs.
