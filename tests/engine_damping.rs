@@ -89,7 +89,12 @@ fn peaks(alpha: f64, w_dt: f64, half_cycles: usize) -> (Vec<f64>, Vec<f64>) {
 }
 
 fn check(alpha: f64, w_dt: f64) -> f64 {
-    let (a, w) = peaks(alpha, w_dt, 8);
+    check_n(alpha, w_dt, 8)
+}
+
+/// [`check`] over `half_cycles` half cycles.
+fn check_n(alpha: f64, w_dt: f64, half_cycles: usize) -> f64 {
+    let (a, w) = peaks(alpha, w_dt, half_cycles);
     let r_half = ((1.0 - alpha) / (1.0 + alpha)).sqrt();
     let mut worst: f64 = 0.0;
     for n in 1..a.len() {
@@ -125,4 +130,26 @@ fn local_damping_decays_each_half_cycle_by_root_of_one_minus_alpha_over_one_plus
         // the error is the scheme's: it grows with dt (≈ ×4 for O(dt²)), it is not round-off
         assert!(err2 > 2.0 * err, "α = {alpha}: error does not grow with dt");
     }
+}
+
+/// The extremes: α = 0 conserves the amplitude (ratio 1 per half cycle, to the scheme's O((ωdt)²)),
+/// and α = 0.99 (the largest a scene allows is below 1) removes all but √(0.01/1.99) = 7.1 % of
+/// it per half cycle and stays finite. At α = 0.99 the deceleration phases are stiff (the force
+/// is ×1.99, the acceleration phases ×0.01, switching at each turn) and the error is larger than
+/// at moderate α (5.9 % at ωdt = 0.02, measured): it is the scheme's, so it must fall with dt at
+/// least as fast as dt itself (halving dt at least halves it; measured: 1.0 % at ωdt = 0.01),
+/// over 5 half cycles (after them the amplitude, 0.071⁴ of 0.1 µm, nears the
+/// float resolution of a position).
+#[test]
+fn local_damping_at_its_extremes() {
+    let w_dt = 0.02;
+    let err = check_n(0.0, w_dt, 8);
+    assert!(err < 4.0 * w_dt * w_dt, "α = 0: relative error {err:.2e}");
+    let coarse = check_n(0.99, w_dt, 5);
+    let fine = check_n(0.99, w_dt / 2.0, 5);
+    println!("α = 0.99: error {coarse:.3e} at ωdt = {w_dt}, {fine:.3e} at half of it");
+    assert!(
+        coarse.is_finite() && fine <= 0.5 * coarse,
+        "{coarse} → {fine}"
+    );
 }

@@ -195,6 +195,12 @@ fn evaluate_one(
 ) -> Result<PressureResult, crate::run::RunError> {
     let dir = work.map(|w| w.join(format!("cp{s3}")));
     if let Some(d) = &dir {
+        // a checkpoint that is not this run's (an older calibration's point of the same label)
+        // is left behind, not trusted: the test starts afresh
+        let hash = crate::run::scene_hash(scene)?;
+        if crate::run::checkpoint::read(d, &hash, Stress::from_mpa(s3).pa()).is_err() {
+            let _ = std::fs::remove_dir_all(d);
+        }
         std::fs::create_dir_all(d).map_err(|source| crate::run::RunError::Folder {
             path: d.clone(),
             source,

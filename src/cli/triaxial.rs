@@ -281,10 +281,29 @@ fn is_output(n: &str) -> bool {
         "report.html",
         "checkpoint.bin",
     ];
+    let plot = n == "stress_strain.png"
+        || (n.ends_with(".png")
+            && ["ae_", "located_", "report_"]
+                .iter()
+                .any(|p| n.starts_with(p)));
     FILES.contains(&n)
-        || n.starts_with("run.mcap")
-        || n.ends_with(".png")
-        || (n.starts_with("cp") && n[2..].starts_with(|c: char| c.is_ascii_digit()))
+        || n == "run.mcap"
+        || n == "run.mcap.partial"
+        || plot
+        || n.strip_prefix("cp")
+            .is_some_and(|p| p.parse::<f64>().is_ok())
+}
+
+/// Whether `out` or one of its test folders holds a checkpoint (a stopped run that could go on).
+fn has_checkpoint(out: &std::path::Path) -> bool {
+    let name = demae::run::checkpoint::FILE;
+    out.join(name).exists()
+        || std::fs::read_dir(out).is_ok_and(|d| {
+            d.flatten().any(|e| {
+                let n = e.file_name().to_string_lossy().to_string();
+                is_output(&n) && n.starts_with("cp") && e.path().join(name).exists()
+            })
+        })
 }
 
 /// Remove what [`is_output`] names from `out` (nothing else: a user's own files stay).
@@ -347,6 +366,13 @@ fn claim_folder(
                 Some(_) => "another scene or other settings",
                 None => "not marked as a demae run of this version",
             }
+        );
+    }
+    if outputs && !resume && !force && has_checkpoint(out) {
+        bail!(
+            "--out {} holds a stopped run with a checkpoint; --resume {} goes on with it, --force starts afresh (removing it)",
+            out.display(),
+            out.display()
         );
     }
     if outputs && !resume {

@@ -1009,6 +1009,50 @@ impl Membrane {
             .sum::<f64>()
             / self.n_around as f64
     }
+    /// How many of `particles` have their centre outside the membrane: below its bottom ring or
+    /// above its top ring (beyond the platens it spans), or farther from the line through the
+    /// centroids of the two rings around its height than any node of those rings (the facets lie
+    /// within their nodes' circle, so such a centre is outside for sure: a breach, not the rubber
+    /// wrapping round the surface spheres).
+    pub fn spheres_outside(&self, particles: &Particles) -> usize {
+        let n = self.n_around;
+        // per ring: mean z, centroid (x, y), largest node distance from it
+        let rings: Vec<(f64, f64, f64, f64)> = (0..self.n_rings)
+            .map(|j| {
+                let r = &self.x[j * n..(j + 1) * n];
+                let (sx, sy, sz) = r
+                    .iter()
+                    .fold((0.0, 0.0, 0.0), |a, p| (a.0 + p.x, a.1 + p.y, a.2 + p.z));
+                let (cx, cy, cz) = (sx / n as f64, sy / n as f64, sz / n as f64);
+                let rmax = r
+                    .iter()
+                    .map(|p| ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt())
+                    .fold(0.0, f64::max);
+                (cz, cx, cy, rmax)
+            })
+            .collect();
+        let (z_lo, z_hi) = (rings[0].0, rings[rings.len() - 1].0);
+        particles
+            .pos
+            .iter()
+            .filter(|p| {
+                if !(p.z >= z_lo && p.z <= z_hi) {
+                    return true;
+                }
+                let j = rings
+                    .partition_point(|r| r.0 <= p.z)
+                    .clamp(1, rings.len() - 1);
+                let (a, b) = (rings[j - 1], rings[j]);
+                let t = if b.0 > a.0 {
+                    (p.z - a.0) / (b.0 - a.0)
+                } else {
+                    0.0
+                };
+                let (cx, cy) = (a.1 + t * (b.1 - a.1), a.2 + t * (b.2 - a.2));
+                ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt() > a.3.max(b.3)
+            })
+            .count()
+    }
     pub fn vertices(&self) -> &[Vec3] {
         &self.x
     }

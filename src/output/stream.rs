@@ -18,14 +18,6 @@ use std::time::Instant;
 /// The longest time between two flushes of the streamed files \[s\].
 pub const FLUSH_EVERY_S: f64 = 2.0;
 
-/// Where the streamed files stood at a checkpoint: their lengths in bytes and the cracks written.
-#[derive(Debug, Clone, Copy, serde::Serialize, serde::Deserialize)]
-pub struct StreamPosition {
-    pub stress_strain_bytes: u64,
-    pub cracks_bytes: u64,
-    pub n_cracks: usize,
-}
-
 /// The two streamed files of one test.
 pub struct StreamFiles {
     stress_strain: (PathBuf, BufWriter<File>),
@@ -57,51 +49,37 @@ impl StreamFiles {
         })
     }
 
-    /// Go on with the files of a test resumed from a checkpoint: each cut back to its length at
-    /// the checkpoint (what was streamed after it is streamed again) and appended to.
-    pub fn resume(dir: &Path, at: &StreamPosition) -> Result<StreamFiles, OutputError> {
-        let reopen = |name: &str, len: u64| -> Result<(PathBuf, BufWriter<File>), OutputError> {
-            let path = dir.join(name);
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&path)
-                .map_err(OutputError::io(&path))?;
-            let now = f.metadata().map_err(OutputError::io(&path))?.len();
-            if now < len {
-                return Err(OutputError::io(&path)(std::io::Error::other(format!(
-                    "{now} bytes, shorter than the {len} it had at the checkpoint: changed since"
-                ))));
-            }
-            f.set_len(len).map_err(OutputError::io(&path))?;
-            let mut w = BufWriter::new(f);
-            use std::io::Seek;
-            w.seek(std::io::SeekFrom::End(0))
-                .map_err(OutputError::io(&path))?;
-            Ok((path, w))
-        };
-        Ok(StreamFiles {
-            stress_strain: reopen("stress_strain.csv", at.stress_strain_bytes)?,
-            cracks: reopen("cracks.csv", at.cracks_bytes)?,
-            n_cracks: at.n_cracks,
-            last_flush: Instant::now(),
-            error: None,
-        })
+    /// Start both files for a test resumed from a checkpoint: written afresh with the records and
+    /// cracks the test had then (what a killed run streamed after the checkpoint is streamed again,
+    /// and a file rewritten by a graceful stop, with its event ids, is streamed as before).
+    pub fn resume(
+        dir: &Path,
+        records: &[Record],
+        cracks: &[CrackRow],
+    ) -> Result<StreamFiles, OutputError> {
+        let mut f = StreamFiles::create(dir)?;
+        for r in records {
+            f.write(0, &stress_strain_row(r));
+        }
+        for c in cracks {
+            f.write(1, &crack_row(f.n_cracks, c, None));
+            f.n_cracks += 1;
+        }
+        f.flush();
+        match f.error.take() {
+            Some(e) => Err(e),
+            None => Ok(f),
+        }
     }
 
-    /// Flush both files and say where they stand (for a checkpoint).
-    pub fn position(&mut self) -> Result<StreamPosition, OutputError> {
+    /// Flush both files now (a checkpoint: what it holds is on the disk's way too); the first
+    /// write error, if any.
+    pub fn flush_now(&mut self) -> Result<(), OutputError> {
         self.flush();
-        if let Some(e) = self.error.take() {
-            return Err(e);
+        match self.error.take() {
+            Some(e) => Err(e),
+            None => Ok(()),
         }
-        let len = |(path, w): &(PathBuf, BufWriter<File>)| -> Result<u64, OutputError> {
-            Ok(w.get_ref().metadata().map_err(OutputError::io(path))?.len())
-        };
-        Ok(StreamPosition {
-            stress_strain_bytes: len(&self.stress_strain)?,
-            cracks_bytes: len(&self.cracks)?,
-            n_cracks: self.n_cracks,
-        })
     }
 
     fn write(&mut self, which: usize, line: &str) {

@@ -107,6 +107,12 @@ pub struct TestSummary {
     /// Mean outer radius of the surface spheres at the end of consolidation [m]: the specimen's
     /// own envelope, free of membrane penetration.
     pub consolidated_surface_radius_m: f64,
+    /// Spheres found outside the membrane (checked every 200 steps of consolidation and at every
+    /// record), and the step: 0 and null in a test whose membrane held. A breach ends the test.
+    #[serde(default)]
+    pub spheres_outside: usize,
+    #[serde(default)]
+    pub breached_at_step: Option<u64>,
 }
 
 pub struct TestOutput {
@@ -257,6 +263,17 @@ pub struct TestState {
 }
 
 impl TestState {
+    /// The loading records so far.
+    pub fn records(&self) -> &[Record] {
+        match &self.stage {
+            Stage::Loading(l) => &l.records,
+            Stage::Consolidation(_) => &[],
+        }
+    }
+    /// The cracks so far.
+    pub fn crack_rows(&self) -> &[CrackRow] {
+        &self.cracks.rows
+    }
     /// The stage the state is in: `consolidation` or `loading`.
     pub fn stage_name(&self) -> &'static str {
         match self.stage {
@@ -288,6 +305,8 @@ struct Consolidation {
     /// Enclosed volume at the last window's start [m³], and whether it had settled.
     vol_ref: f64,
     vol_steady: bool,
+    /// The step at which spheres were found outside the membrane, and how many.
+    breach: Option<(u64, usize)>,
 }
 
 /// What the loading stage measures as it goes ([`load`]).
@@ -308,6 +327,8 @@ struct Loading {
     r0: f64,
     /// Stopped on request.
     interrupted: bool,
+    /// The step at which spheres were found outside the membrane, and how many.
+    breach: Option<(u64, usize)>,
 }
 
 impl Loading {
@@ -338,12 +359,13 @@ impl Loading {
             r_surface0,
             r0,
             interrupted: false,
+            breach: None,
         }
     }
 
-    /// No loading: the test was interrupted during consolidation (the geometry is the state
-    /// reached).
-    fn interrupted_before(e: &Engine, cell: &Cell) -> Loading {
+    /// No loading: the test ended during consolidation, interrupted or breached (the geometry
+    /// is the state reached).
+    fn not_loaded(e: &Engine, cell: &Cell, breach: Option<(u64, usize)>) -> Loading {
         let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
         let r_surface0 = cell.surface_radius(e);
         let v0 = cell
@@ -354,15 +376,30 @@ impl Loading {
             max_steps: 0,
             records: Vec::new(),
             peak: (0.0, 0.0, 0),
-            stop_reason: "interrupted during consolidation".into(),
+            stop_reason: match breach {
+                Some((k, n)) => breached(k, n),
+                None => "interrupted during consolidation".into(),
+            },
             confining_dev: None,
             h0,
             v0,
             r_surface0,
             r0: r_surface0,
-            interrupted: true,
+            interrupted: breach.is_none(),
+            breach,
         }
     }
+}
+
+/// The stop reason of a breach.
+fn breached(step: u64, n: usize) -> String {
+    format!("membrane breached: {n} spheres outside the cell at step {step}")
+}
+
+/// Spheres outside the membrane now, if any: (step, count).
+fn breach(e: &Engine, cell: &Cell) -> Option<(u64, usize)> {
+    let n = cell.membrane(e)?.spheres_outside(&e.particles);
+    (n > 0).then(|| (e.steps(), n))
 }
 
 /// The end of a step whose state is complete: a graceful stop (with a checkpoint: false, stop)
@@ -416,6 +453,7 @@ pub fn run_test(
                 sm_c_lag: c.transmitted_stress(),
                 vol_ref: c.enclosed_volume(),
                 vol_steady: false,
+                breach: None,
             })
         }
         None => Stage::Loading(Loading::start(&mut e, &cell, scene)),
@@ -458,6 +496,13 @@ pub fn resume_test(
         .map(|m| Box::new(m) as Box<dyn crate::engine::Boundary>)
         .collect();
     let mut e = Engine::from_snapshot(snapshot, cfg, boundaries)?;
+    if e.particles.len() != particles.len() {
+        return Err(EngineError::InvalidSetting {
+            field: "checkpoint",
+            value: format!("{} particles", e.particles.len()),
+            why: "not the specimen's particle count: a checkpoint of another specimen",
+        });
+    }
     let mem_id = has_membrane.then_some(BoundaryId(0));
     let cell = Cell::new(scene, particles, mem_id);
     drive(
@@ -497,14 +542,18 @@ fn drive(
                 t0,
             )?;
             st.steps_consolidation = c.k;
-            st.converged = c.k < scene.servo.max_consolidation_steps && !stopped;
+            st.converged =
+                c.k < scene.servo.max_consolidation_steps && !stopped && c.breach.is_none();
             stopped_in_consolidation = stopped;
-            (!stopped).then(|| Loading::start(e, cell, scene))
+            match (stopped, c.breach) {
+                (false, None) => Ok(Loading::start(e, cell, scene)),
+                (_, b) => Err(b),
+            }
         }
-        Stage::Loading(l) => Some(l),
+        Stage::Loading(l) => Ok(l),
     };
     let load = match loading {
-        Some(l) => load(
+        Ok(l) => load(
             e,
             cell,
             confining.pa(),
@@ -515,7 +564,7 @@ fn drive(
             t0,
             scene,
         )?,
-        None => Loading::interrupted_before(e, cell),
+        Err(breach) => Loading::not_loaded(e, cell, breach),
     };
     let interrupted_stage = if load.interrupted {
         let stage = if stopped_in_consolidation {
@@ -555,6 +604,8 @@ fn drive(
         consolidated_volume_m3: load.v0,
         consolidated_height_m: load.h0,
         consolidated_surface_radius_m: load.r_surface0,
+        spheres_outside: load.breach.map_or(0, |b| b.1),
+        breached_at_step: load.breach.map(|b| b.0),
     };
     Ok(TestOutput {
         records,
@@ -635,6 +686,10 @@ fn consolidate(
             c.ok_for = 0;
         }
         if k.is_multiple_of(PROGRESS_EVERY) {
+            c.breach = breach(e, cell);
+            if c.breach.is_some() {
+                return false;
+            }
             progress(
                 "consolidation",
                 0.0,
@@ -724,6 +779,11 @@ fn record(
     scene: &Scene,
 ) -> bool {
     let servo = &scene.servo;
+    if let Some((k, n)) = breach(e, cell) {
+        l.breach = Some((k, n));
+        l.stop_reason = breached(k, n);
+        return false;
+    }
     let (zb, zt) = (Cell::z_of(e, 0), Cell::z_of(e, 1));
     let (sb, st) = cell.platen_stress(e);
     let s1 = 0.5 * (sb + st);

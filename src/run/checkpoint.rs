@@ -2,10 +2,11 @@
 //! `checkpoint.bin` in the test's folder, from which [`super::run_test`] goes on as the
 //! interrupted test would have, bit for bit.
 //!
-//! The file: 8 magic bytes, then a header (format version, demae's version, the scene's hash, σ3)
-//! and the body (the engine's snapshot, the membrane, the test's state, the AE monitor's state,
-//! where the streamed files stood), both in postcard (serde's compact binary format; every f64
-//! kept to the bit). A checkpoint of another format, version, scene or pressure is refused with
+//! The file: 8 magic bytes, then a header (format version, demae's version, a hash of the
+//! executable, the scene's hash, σ3)
+//! and the body (the engine's snapshot, the membrane, the test's state, the AE monitor's state),
+//! both in postcard (serde's compact binary format; every f64
+//! kept to the bit). A checkpoint of another format, version, build, scene or pressure is refused with
 //! the reason, before its body is read. It is written to a temporary file, synced to the disk and
 //! renamed over the last one: a crash while writing leaves the previous checkpoint whole.
 
@@ -13,7 +14,6 @@ use super::RunError;
 use crate::ae::AeMonitorState;
 use crate::engine::membrane::Membrane;
 use crate::engine::EngineSnapshot;
-use crate::output::stream::StreamPosition;
 use crate::procedure::triaxial::TestState;
 use serde::{Deserialize, Serialize};
 use std::io::Write;
@@ -29,8 +29,22 @@ pub const FORMAT: u32 = 1;
 struct Header {
     format: u32,
     demae: String,
+    /// The hash of the executable that wrote it: another build (any change of the code, or a
+    /// debug build against a release one) may step differently, so it is refused.
+    build: String,
     scene_hash: String,
     confining_pa: f64,
+}
+
+/// The hash of this executable's bytes (read once).
+fn build_id() -> String {
+    static ID: std::sync::OnceLock<String> = std::sync::OnceLock::new();
+    ID.get_or_init(|| {
+        std::env::current_exe()
+            .and_then(std::fs::read)
+            .map_or_else(|_| "unknown".into(), |b| crate::hash::fnv_hex(&b))
+    })
+    .clone()
 }
 
 impl Header {
@@ -38,6 +52,7 @@ impl Header {
         Header {
             format: FORMAT,
             demae: env!("CARGO_PKG_VERSION").to_string(),
+            build: build_id(),
             scene_hash: scene_hash.to_string(),
             confining_pa,
         }
@@ -52,7 +67,6 @@ pub struct BodyRef<'a> {
     pub test: &'a TestState,
     pub ae: Option<&'a AeMonitorState>,
     pub ae_wall_time_s: f64,
-    pub stream: Option<StreamPosition>,
 }
 
 /// A checkpoint read back.
@@ -63,7 +77,6 @@ pub struct Body {
     pub test: TestState,
     pub ae: Option<AeMonitorState>,
     pub ae_wall_time_s: f64,
-    pub stream: Option<StreamPosition>,
 }
 
 fn err(path: &Path, what: impl std::fmt::Display) -> RunError {
@@ -84,11 +97,14 @@ pub fn write(
     bytes = postcard::to_extend(&Header::this(scene_hash, confining_pa), bytes)
         .map_err(|e| err(&path, format!("encoding: {e}")))?;
     bytes = postcard::to_extend(body, bytes).map_err(|e| err(&path, format!("encoding: {e}")))?;
-    let mut f = std::fs::File::create(&tmp).map_err(|e| err(&tmp, e))?;
-    f.write_all(&bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(|e| err(&tmp, e))?;
-    drop(f);
+    let written = std::fs::File::create(&tmp).and_then(|mut f| {
+        f.write_all(&bytes)?;
+        f.sync_all()
+    });
+    if let Err(e) = written {
+        let _ = std::fs::remove_file(&tmp); // a full disk is not kept full by a partial file
+        return Err(err(&tmp, e));
+    }
     std::fs::rename(&tmp, &path).map_err(|e| err(&path, e))?;
     Ok(bytes.len() as u64)
 }
@@ -115,6 +131,12 @@ pub fn read(dir: &Path, scene_hash: &str, confining_pa: f64) -> Result<Option<Bo
                 "written by demae {} (checkpoint format {}); this is demae {} (format {}): run the test again without --resume, or with that version",
                 h.demae, h.format, want.demae, want.format
             ),
+        ));
+    }
+    if h.build != want.build {
+        return Err(err(
+            &path,
+            "written by another build of demae (the code changed since, or a debug build against a release one); resume with the executable that started the run, or run the test again without --resume",
         ));
     }
     if h.scene_hash != want.scene_hash {

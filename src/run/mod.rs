@@ -261,6 +261,8 @@ pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunE
         if let Err(reason) = integrity(scene, &t.output.summary) {
             if let Some(d) = &dir {
                 crate::output::run_files::write_failed_test(d, scene, &specimen.pack, &t, &reason)?;
+                // a test that went wrong would go wrong again from its checkpoint
+                checkpoint::remove(d)?;
             }
             return Err(RunError::TestFailed {
                 sigma3_mpa: s3.mpa(),
@@ -320,9 +322,15 @@ fn stop_signal(opts: &RunOptions) -> usize {
 /// shape (the consolidated envelope within 1.5× the specimen's radius and height, a positive
 /// volume), it reached a peak and its modulus could be fitted. Otherwise why not, in words.
 pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
+    if let Some(step) = s.breached_at_step {
+        return Err(format!(
+            "the membrane was breached: {} spheres outside the cell at step {step} (the pressure broke the specimen or pushed spheres through the rubber)",
+            s.spheres_outside
+        ));
+    }
     if !s.consolidation_converged {
         return Err(format!(
-            "the consolidation did not converge in {} steps (the servo never held the confining stress within its tolerance: [servo]); a pressure this high may break the bonds before loading",
+            "the consolidation did not converge in {} steps (the servo never held the confining stress within its tolerance: [servo]); a pressure that breaks the bonds before loading, or a membrane stiff enough to carry the pressure itself, does this",
             s.steps_consolidation
         ));
     }
@@ -446,8 +454,10 @@ pub fn run_test(
 ) -> Result<TestResults, RunError> {
     let bulk_density = specimen.pack.bulk_density_kg_m3;
     let hash = scene_hash(scene)?;
-    let resumed = match (dir, opts.resume) {
-        (Some(d), true) => checkpoint::read(d, &hash, s3.pa())?,
+    // the MCAP writer's state is not in a checkpoint: a test that writes one runs again from
+    // its start, so that its file is whole
+    let resumed = match (dir, opts.resume, &scene.output.mcap) {
+        (Some(d), true, None) => checkpoint::read(d, &hash, s3.pa())?,
         _ => None,
     };
     let ae = ae_observer(scene, bulk_density, resumed.as_ref())?;
@@ -458,8 +468,12 @@ pub fn run_test(
     };
     let mcap = mcap_observer(scene, specimen, s3, dir, array.as_ref())?;
     let track_energy = mcap.is_some();
-    let stream = match (dir, resumed.as_ref().and_then(|b| b.stream.as_ref())) {
-        (Some(d), Some(at)) => Some(crate::output::stream::StreamFiles::resume(d, at)?),
+    let stream = match (dir, &resumed) {
+        (Some(d), Some(b)) => Some(crate::output::stream::StreamFiles::resume(
+            d,
+            b.test.records(),
+            b.test.crack_rows(),
+        )?),
         (Some(d), None) => Some(crate::output::stream::StreamFiles::create(d)?),
         (None, _) => None,
     };

@@ -103,15 +103,12 @@ impl Observer for RunObservers {
             return;
         }
         let t = Instant::now();
-        let stream = match self.stream.as_mut().map(|s| s.position()).transpose() {
-            Ok(p) => p,
-            Err(err) => {
-                c.error = Some(RunError::Checkpoint(format!(
-                    "not written: the streamed files: {err}"
-                )));
-                return;
-            }
-        };
+        if let Some(Err(err)) = self.stream.as_mut().map(|s| s.flush_now()) {
+            c.error = Some(RunError::Checkpoint(format!(
+                "not written: the streamed files: {err}"
+            )));
+            return;
+        }
         let snapshot = e.snapshot();
         let membrane = e
             .boundaries()
@@ -124,7 +121,6 @@ impl Observer for RunObservers {
             test: state,
             ae: ae.as_ref(),
             ae_wall_time_s: self.ae.as_ref().map_or(0.0, |a| a.wall_time_s),
-            stream,
         };
         match checkpoint::write(&c.dir, &c.scene_hash, c.confining_pa, &body) {
             Ok(bytes) => {

@@ -1,0 +1,88 @@
+//! Numerical stability at the extremes of what a scene allows (issue 12's fast cases, on the
+//! small φ24×40 mm specimen of the Table 2 scene, without AE or sensors): a membrane 10⁻⁶ and 1
+//! times as stiff as the rock at σ3 = 2 MPa, radius ratios 1 (monodisperse) and 5 in unconfined
+//! compression. Each run ends either in a result that is one (consolidation converged, no sphere
+//! outside the membrane at any check, a positive finite peak and modulus) or in an error that
+//! says what went wrong; never in a panic or a summary that only looks like a result. Measured:
+//! the membrane 10⁻⁶ as stiff lets 2 spheres through during loading (a breach: the error says
+//! so), one as stiff as the rock carries the pressure itself and consolidation does not converge
+//! (the error says so); both radius ratios give results.
+use demae::run::{run_triaxial, RunError, RunOptions};
+use demae::scene::Scene;
+use demae::units::Stress;
+
+const SCENE: &str = concat!(
+    env!("CARGO_MANIFEST_DIR"),
+    "/specimens/argillaceous-sandstone-table2.toml"
+);
+
+fn small(extra: &[(&str, &str)]) -> Scene {
+    let mut t = std::fs::read_to_string(SCENE)
+        .unwrap()
+        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
+        .replace("height_mm = 100.0", "height_mm = 40.0")
+        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+        .replace("record_every = 50", "record_every = 20");
+    for (a, b) in extra {
+        assert!(t.contains(a), "{a}");
+        t = t.replace(a, b);
+    }
+    let mut s = Scene::from_toml(&t, SCENE).unwrap();
+    s.ae = None;
+    s.sensors = None;
+    s
+}
+
+/// The run's outcome, checked: Ok(q_peak MPa) for a result that is one, Err(message) for an
+/// error that says why.
+fn outcome(scene: &Scene, s3_mpa: f64) -> Result<f64, String> {
+    let mut scene = scene.clone();
+    scene.confining = vec![Stress::from_mpa(s3_mpa)];
+    let opts = RunOptions {
+        cache: Some(std::env::temp_dir().join("demae-test-packs")),
+        ..Default::default()
+    };
+    match run_triaxial(&scene, &opts) {
+        Ok(r) => {
+            let s = &r.tests[0].output.summary;
+            assert!(s.consolidation_converged, "{s:?}");
+            assert_eq!((s.spheres_outside, s.breached_at_step), (0, None));
+            assert!(s.peak_deviatoric_mpa > 0.0 && s.peak_deviatoric_mpa.is_finite());
+            assert!(s.young_modulus_gpa > 0.0 && s.young_modulus_gpa.is_finite());
+            assert!(!s.interrupted);
+            Ok(s.peak_deviatoric_mpa)
+        }
+        Err(e @ (RunError::TestFailed { .. } | RunError::Engine(_))) => Err(e.to_string()),
+        Err(e) => panic!("an error of the wrong kind: {e}"),
+    }
+}
+
+#[test]
+fn membrane_to_rock_stiffness_contrast_of_1e_minus_6_and_1() {
+    // the rock: E_c = 14.4 GPa; the rubber 1.4 MPa (10⁻⁴) in the scene
+    for (label, mpa) in [("1e-6", "0.0144"), ("1", "14400.0")] {
+        let scene = small(&[(
+            "membrane_modulus_mpa = 1.4 ",
+            &format!("membrane_modulus_mpa = {mpa} "),
+        )]);
+        match outcome(&scene, 2.0) {
+            Ok(q) => println!("contrast {label}: a result, q_peak {q:.2} MPa"),
+            Err(e) => {
+                println!("contrast {label}: {e}");
+                assert!(e.contains("went wrong") || e.contains("unstable"), "{e}");
+            }
+        }
+    }
+}
+
+#[test]
+fn radius_ratios_1_and_5_in_unconfined_compression() {
+    for (ratio, rmin) in [("1.0", "1.5"), ("5.0", "0.6")] {
+        let scene = small(&[
+            ("radius_ratio = 1.67 ", &format!("radius_ratio = {ratio} ")),
+            ("radius_min_mm = 1.5 ", &format!("radius_min_mm = {rmin} ")),
+        ]);
+        let q = outcome(&scene, 0.0).unwrap_or_else(|e| panic!("ratio {ratio}: {e}"));
+        println!("radius ratio {ratio}: q_peak {q:.2} MPa");
+    }
+}
