@@ -27,4 +27,5 @@ pub mod run;
 pub mod scene;
 pub mod sensors;
 pub mod specimen;
+pub mod tradeoff;
 pub mod units;

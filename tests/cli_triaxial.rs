@@ -323,3 +323,46 @@ fn a_consolidation_that_does_not_converge_is_an_error() {
     assert_eq!(f["test"]["consolidation_converged"], false);
     let _ = std::fs::remove_dir_all(&d);
 }
+
+/// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `fast` the safety
+/// 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
+/// is refused by name.
+#[test]
+fn presets_set_the_timestep_and_platen_speed() {
+    let d = tmp("preset");
+    let scene = small_scene(&d);
+    for (preset, safety, speed) in [("fine", 0.5, 5e-3), ("fast", 0.95, 20e-3)] {
+        let out = d.join(preset);
+        let o = demae()
+            .arg("triaxial")
+            .arg(&scene)
+            .args([
+                "--preset",
+                preset,
+                "--confining-mpa",
+                "0",
+                "--quiet",
+                "--no-ae",
+            ])
+            .arg("--out")
+            .arg(&out)
+            .arg("--cache")
+            .arg(d.join("cache"))
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let s: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap())
+                .unwrap();
+        assert_eq!(s["scene"]["timestep_safety"], safety, "{preset}");
+        assert_eq!(s["scene"]["platen_velocity"], speed, "{preset}");
+    }
+    let o = demae()
+        .arg("triaxial")
+        .arg(&scene)
+        .args(["--preset", "turbo"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("turbo"));
+}

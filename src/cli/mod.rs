@@ -4,6 +4,7 @@ pub mod calibrate;
 pub mod locate;
 pub mod report;
 pub mod sensitivity;
+pub mod tradeoff;
 pub mod triaxial;
 
 use clap::{Parser, Subcommand};
@@ -44,6 +45,10 @@ enum Command {
     /// The sensor sensitivity that makes a run's synthetic hit amplitudes distributed as a lab
     /// AE system's recorded ones (a picks file with amplitudes): prints the [sensors] line.
     Sensitivity(sensitivity::SensitivityArgs),
+    /// The speed/accuracy study: the test run over the settings that cost time (resolution,
+    /// timestep, platen speed, damping), each against its most accurate value, the cost of each
+    /// optional feature and the seed spread: tradeoff.csv, tradeoff.md, tradeoff.png.
+    Tradeoff(tradeoff::TradeoffArgs),
     /// One run of a calibration (the commands `demae calibrate --emit-jobs` writes).
     #[command(hide = true)]
     CalibrateRun(calibrate::CalibrateRunArgs),
@@ -99,6 +104,7 @@ pub fn main() -> i32 {
         Command::Calibrate(a) => calibrate::run(&a),
         Command::CalibrateRun(a) => calibrate::run_job(&a),
         Command::Sensitivity(a) => sensitivity::run(&a),
+        Command::Tradeoff(a) => tradeoff::run(&a),
     };
     match res {
         Ok(()) => 0,

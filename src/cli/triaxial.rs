@@ -22,6 +22,12 @@ pub struct TriaxialArgs {
     /// Multiplies R_min (overrides the scene's resolution_scale): 2 = ~8× fewer spheres, for quick work.
     #[arg(long)]
     pub resolution: Option<f64>,
+    /// Numerical settings measured by `demae tradeoff` (README, "Speed against accuracy"):
+    /// `fast` = timestep safety 0.95 (the scene's 0.8), `paper` = the scene's own, `fine` =
+    /// safety 0.5 and platens at 5 mm/s (the study's references). The resolution is not in a
+    /// preset: the calibration holds at its own resolution only.
+    #[arg(long, value_parser = ["fast", "paper", "fine"])]
+    pub preset: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -73,6 +79,14 @@ fn scene_for(a: &TriaxialArgs) -> anyhow::Result<Scene> {
         scene = scene
             .with_resolution(r)
             .map_err(|e| anyhow::anyhow!("--resolution: {e}"))?;
+    }
+    match a.preset.as_deref() {
+        Some("fast") => scene.timestep_safety = 0.95,
+        Some("fine") => {
+            scene.timestep_safety = 0.5;
+            scene.platen_velocity = 5e-3;
+        }
+        _ => {}
     }
     if let Some(c) = &a.confining_mpa {
         if c.is_empty() || c.iter().any(|p| !(p.is_finite() && *p >= 0.0)) {

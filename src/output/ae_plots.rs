@@ -9,7 +9,7 @@ use std::path::Path;
 
 const SIZE: (u32, u32) = (800, 560);
 
-fn register_font() {
+pub(crate) fn register_font() {
     crate::output::fonts();
 }
 

@@ -24,6 +24,7 @@ pub mod foxglove;
 pub mod mcap;
 pub mod sensor_files;
 pub mod stream;
+pub mod tradeoff_plot;
 
 pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;
