@@ -324,14 +324,18 @@ fn a_consolidation_that_does_not_converge_is_an_error() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `fast` the safety
-/// 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
+/// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `balanced` 0.95 and
+/// 10 mm/s, `fast` the safety 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
 /// is refused by name.
 #[test]
 fn presets_set_the_timestep_and_platen_speed() {
     let d = tmp("preset");
     let scene = small_scene(&d);
-    for (preset, safety, speed) in [("fine", 0.5, 5e-3), ("fast", 0.95, 20e-3)] {
+    for (preset, safety, speed) in [
+        ("fine", 0.5, 5e-3),
+        ("balanced", 0.95, 10e-3),
+        ("fast", 0.95, 20e-3),
+    ] {
         let out = d.join(preset);
         let o = demae()
             .arg("triaxial")

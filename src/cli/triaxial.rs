@@ -23,10 +23,11 @@ pub struct TriaxialArgs {
     #[arg(long)]
     pub resolution: Option<f64>,
     /// Numerical settings measured by `demae tradeoff` (README, "Speed against accuracy"):
-    /// `fast` = timestep safety 0.95 (the scene's 0.8), `paper` = the scene's own, `fine` =
-    /// safety 0.5 and platens at 5 mm/s (the study's references). The resolution is not in a
-    /// preset: the calibration holds at its own resolution only.
-    #[arg(long, value_parser = ["fast", "paper", "fine"])]
+    /// `fast` = timestep safety 0.95 (the scene's 0.8), `paper` = the scene's own, `balanced` =
+    /// safety 0.95 and platens at 10 mm/s (within 3 % of `fine`), `fine` = safety 0.5 and
+    /// platens at 5 mm/s (the study's references). The resolution is not in a preset: the
+    /// calibration holds at its own resolution only.
+    #[arg(long, value_parser = ["fast", "paper", "balanced", "fine"])]
     pub preset: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
@@ -82,6 +83,10 @@ fn scene_for(a: &TriaxialArgs) -> anyhow::Result<Scene> {
     }
     match a.preset.as_deref() {
         Some("fast") => scene.timestep_safety = 0.95,
+        Some("balanced") => {
+            scene.timestep_safety = 0.95;
+            scene.platen_velocity = 10e-3;
+        }
         Some("fine") => {
             scene.timestep_safety = 0.5;
             scene.platen_velocity = 5e-3;
