@@ -1,8 +1,8 @@
 //! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row while a test runs
 //! and flushed at least every [`FLUSH_EVERY_S`] seconds, so that a run killed outright (SIGKILL,
 //! the out-of-memory killer) leaves readable CSV files up to the last flush (flushed to the
-//! operating system, not synced to the disk: a power cut may lose what it had not written). The rows are those of the final
-//! files ([`super::results::stress_strain_row`], [`super::results::crack_row`]); the final
+//! operating system, not synced to the disk: a power cut may lose what it had not written). The
+//! rows are those of the final files ([`super::results::stress_strain_row`], [`super::results::crack_row`]); the final
 //! writer replaces both files atomically at the end of the test, when the cracks' AE event ids
 //! (empty while streaming) are known.
 
@@ -58,18 +58,12 @@ impl StreamFiles {
         cracks: &[CrackRow],
     ) -> Result<StreamFiles, OutputError> {
         let mut f = StreamFiles::create(dir)?;
-        for r in records {
-            f.write(0, &stress_strain_row(r));
-        }
-        for c in cracks {
-            f.write(1, &crack_row(f.n_cracks, c, None));
-            f.n_cracks += 1;
-        }
-        f.flush();
-        match f.error.take() {
-            Some(e) => Err(e),
-            None => Ok(f),
-        }
+        records
+            .iter()
+            .for_each(|r| f.write(0, &stress_strain_row(r)));
+        cracks.iter().for_each(|c| f.push_crack(c));
+        f.flush_now()?;
+        Ok(f)
     }
 
     /// Flush both files now (a checkpoint: what it holds is on the disk's way too); the first
@@ -96,19 +90,20 @@ impl StreamFiles {
         }
     }
 
+    /// One crack row (its id the next one).
+    fn push_crack(&mut self, c: &CrackRow) {
+        let row = crack_row(self.n_cracks, c, None);
+        self.write(1, &row);
+        self.n_cracks += 1;
+    }
+
     /// The cracks of the step just taken (at axial strain `strain`).
     pub fn on_step(&mut self, e: &Engine, strain: f64) {
         for c in e.cracks() {
-            let row = crack_row(
-                self.n_cracks,
-                &CrackRow {
-                    crack: *c,
-                    axial_strain: strain,
-                },
-                None,
-            );
-            self.write(1, &row);
-            self.n_cracks += 1;
+            self.push_crack(&CrackRow {
+                crack: *c,
+                axial_strain: strain,
+            });
         }
         // cracks come in consolidation too, where there are no records
         if !e.cracks().is_empty() && self.last_flush.elapsed().as_secs_f64() >= FLUSH_EVERY_S {
@@ -136,10 +131,6 @@ impl StreamFiles {
 
     /// Flush and close; the first write error, if any.
     pub fn finish(mut self) -> Result<(), OutputError> {
-        self.flush();
-        match self.error.take() {
-            Some(e) => Err(e),
-            None => Ok(()),
-        }
+        self.flush_now()
     }
 }

@@ -338,12 +338,7 @@ impl Loading {
         let v = scene.platen_velocity;
         e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
         e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
-        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-        let r_surface0 = cell.surface_radius(e);
-        let (r0, v0) = match cell.membrane(e) {
-            Some(c) => (c.mean_radius(), c.enclosed_volume()),
-            None => (r_surface0, PI * r_surface0 * r_surface0 * h0),
-        };
+        let (h0, r_surface0, r0, v0) = Loading::geometry(e, cell);
         let max_steps = ((scene.strain_limit * h0 / (2.0 * v)) / e.dt()
             * scene.servo.loading_step_margin) as u64
             + LOADING_EXTRA_STEPS;
@@ -363,14 +358,23 @@ impl Loading {
         }
     }
 
+    /// The reference geometry of loading, now: platen separation, the surface spheres' mean outer
+    /// radius, the confinement's mean radius and the volume it encloses (the specimen's envelope
+    /// without a membrane).
+    fn geometry(e: &Engine, cell: &Cell) -> (f64, f64, f64, f64) {
+        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let r_surface0 = cell.surface_radius(e);
+        let (r0, v0) = match cell.membrane(e) {
+            Some(c) => (c.mean_radius(), c.enclosed_volume()),
+            None => (r_surface0, PI * r_surface0 * r_surface0 * h0),
+        };
+        (h0, r_surface0, r0, v0)
+    }
+
     /// No loading: the test ended during consolidation, interrupted or breached (the geometry
     /// is the state reached).
     fn not_loaded(e: &Engine, cell: &Cell, breach: Option<(u64, usize)>) -> Loading {
-        let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-        let r_surface0 = cell.surface_radius(e);
-        let v0 = cell
-            .membrane(e)
-            .map_or(PI * r_surface0 * r_surface0 * h0, |c| c.enclosed_volume());
+        let (h0, r_surface0, r0, v0) = Loading::geometry(e, cell);
         Loading {
             k: 0,
             max_steps: 0,
@@ -384,7 +388,7 @@ impl Loading {
             h0,
             v0,
             r_surface0,
-            r0: r_surface0,
+            r0,
             interrupted: breach.is_none(),
             breach,
         }
@@ -445,15 +449,9 @@ pub fn run_test(
         Some(id) => {
             let c = e.boundary::<Membrane>(id).expect("the membrane just added");
             Stage::Consolidation(Consolidation {
-                k: 0,
-                ok_for: 0,
-                sm_b: 0.0,
-                sm_t: 0.0,
-                sm_c: 0.0,
                 sm_c_lag: c.transmitted_stress(),
                 vol_ref: c.enclosed_volume(),
-                vol_steady: false,
-                breach: None,
+                ..Consolidation::default()
             })
         }
         None => Stage::Loading(Loading::start(&mut e, &cell, scene)),
