@@ -8,10 +8,12 @@ use thiserror::Error;
 
 #[derive(Debug, Error)]
 pub enum SceneError {
-    #[error("cannot read scene file {path}: {source}")]
+    /// A file that cannot be read: the scene file itself, or one it names (`what` says which).
+    #[error("cannot read {what} {path}: {err}")]
     Read {
+        what: &'static str,
         path: String,
-        source: std::io::Error,
+        err: std::io::Error,
     },
     #[error("scene file {path}: {message}")]
     Parse { path: String, message: String },
@@ -126,11 +128,15 @@ pub struct BondSection {
 }
 
 #[derive(Debug, Clone, Deserialize)]
-#[serde(deny_unknown_fields)]
+#[serde(deny_unknown_fields, default)]
 pub struct EngineSection {
     pub damping: f64,
     pub timestep_safety: f64,
     pub skin_mm: f64,
+    /// Keep the energy books (and watch their balance) in every run.
+    pub energy_books: bool,
+    /// The balance's limit: drift in % of the energy that has passed through the specimen.
+    pub energy_guard_pct: f64,
 }
 impl Default for EngineSection {
     fn default() -> Self {
@@ -138,9 +144,14 @@ impl Default for EngineSection {
             damping: 0.7,
             timestep_safety: 0.8,
             skin_mm: 0.1,
+            energy_books: true,
+            energy_guard_pct: DEFAULT_ENERGY_GUARD_PCT,
         }
     }
 }
+
+/// The energy balance's default limit [%] ([`crate::engine::EnergyGuard`]).
+pub const DEFAULT_ENERGY_GUARD_PCT: f64 = 5.0;
 
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -150,6 +161,8 @@ pub struct CellSection {
     pub membrane_thickness_mm: f64,
     /// Modulus of the sphere–membrane penalty contact (k = π·R·E) [GPa].
     pub membrane_contact_modulus_gpa: f64,
+    /// Edge of the membrane's triangles [mm]; default the mean sphere diameter.
+    pub membrane_facet_mm: Option<f64>,
 }
 impl Default for CellSection {
     fn default() -> Self {
@@ -158,6 +171,7 @@ impl Default for CellSection {
             membrane_modulus_mpa: 1.4,
             membrane_thickness_mm: 0.5,
             membrane_contact_modulus_gpa: 1.0,
+            membrane_facet_mm: None,
         }
     }
 }
@@ -199,6 +213,7 @@ pub struct ServoSection {
     pub volume_window_steps: u64,
     pub hold_steps: u64,
     pub max_consolidation_steps: u64,
+    pub pressure_ramp_mpa_per_ms: f64,
     pub peak_min_mpa: f64,
     pub post_peak_records: usize,
     pub loading_step_margin: f64,
@@ -217,6 +232,7 @@ impl Default for ServoSection {
             volume_window_steps: d.volume_window_steps,
             hold_steps: d.hold_steps,
             max_consolidation_steps: d.max_consolidation_steps,
+            pressure_ramp_mpa_per_ms: d.pressure_ramp_rate * 1e-9,
             peak_min_mpa: d.peak_min.mpa(),
             post_peak_records: d.post_peak_records,
             loading_step_margin: d.loading_step_margin,
@@ -344,8 +360,13 @@ pub struct ServoSettings {
     pub volume_window_steps: u64,
     /// Steps all criteria must hold together for consolidation to end.
     pub hold_steps: u64,
-    /// Consolidation that has not converged after this many steps fails.
+    /// Consolidation that has not converged after this many steps (counted from the end of the
+    /// pressure ramp) fails.
     pub max_consolidation_steps: u64,
+    /// The confining pressure and the platens' target rise from 0 to σ3 at this rate [Pa/s]
+    /// (a ramp, not a shock: a step of pressure sends a stress wave through the specimen whose
+    /// overshoot breaks bonds; at 30 MPa applied at once the specimen flies apart).
+    pub pressure_ramp_rate: f64,
     /// The post-peak stop rule applies once q has passed this.
     pub peak_min: Stress,
     /// ... and this many records have passed since the peak.
@@ -366,6 +387,7 @@ impl Default for ServoSettings {
             volume_window_steps: 200,
             hold_steps: 200,
             max_consolidation_steps: 40_000,
+            pressure_ramp_rate: 50e9,
             peak_min: Stress::from_pa(0.5e6),
             post_peak_records: 20,
             loading_step_margin: 1.2,
@@ -465,10 +487,17 @@ pub struct Scene {
     pub damping: f64,
     pub timestep_safety: f64,
     pub skin: f64,
+    /// Keep the energy books in every run (`[engine] energy_books`), and the limit of their
+    /// balance's drift (a fraction; `energy_guard_pct`).
+    pub energy_books: bool,
+    pub energy_guard: f64,
     pub platen_friction: f64,
     pub membrane_modulus: f64,
     pub membrane_thickness: f64,
     pub membrane_contact_modulus: f64,
+    /// Edge of the membrane's triangles [m]; None: the mean sphere diameter (it follows the
+    /// resolution).
+    pub membrane_facet: Option<f64>,
     pub confining: Vec<Stress>,
     pub platen_velocity: f64,
     pub stop_fraction: f64,
@@ -515,9 +544,10 @@ pub struct LabMeans {
 impl LabResults {
     pub fn from_file(path: &Path) -> Result<LabResults, SceneError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        let text = std::fs::read_to_string(path).map_err(|err| SceneError::Read {
+            what: "the lab results file ([lab] results_csv)",
             path: p.clone(),
-            source,
+            err,
         })?;
         let mut rd = csv::ReaderBuilder::new()
             .comment(Some(b'#'))
@@ -612,9 +642,10 @@ impl Scene {
     /// Read and validate a scene file; paths in it are relative to its folder.
     pub fn from_file(path: &Path) -> Result<Scene, SceneError> {
         let p = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Read {
+        let text = std::fs::read_to_string(path).map_err(|err| SceneError::Read {
+            what: "scene file",
             path: p.clone(),
-            source,
+            err,
         })?;
         Self::from_toml(&text, &p)
     }
@@ -754,6 +785,8 @@ impl Scene {
             damping: e.damping,
             timestep_safety: e.timestep_safety,
             skin: pos("engine.skin_mm", e.skin_mm)? * 1e-3,
+            energy_books: e.energy_books,
+            energy_guard: pos("engine.energy_guard_pct", e.energy_guard_pct)? * 1e-2,
             platen_friction: nonneg("cell.platen_friction", f.cell.platen_friction)?,
             membrane_modulus: pos("cell.membrane_modulus_mpa", f.cell.membrane_modulus_mpa)? * 1e6,
             membrane_thickness: pos("cell.membrane_thickness_mm", f.cell.membrane_thickness_mm)?
@@ -762,6 +795,17 @@ impl Scene {
                 "cell.membrane_contact_modulus_gpa",
                 f.cell.membrane_contact_modulus_gpa,
             )? * 1e9,
+            membrane_facet: match f.cell.membrane_facet_mm {
+                None => None,
+                Some(v) if v > 0.0 && v <= d / 2.0 => Some(v * 1e-3),
+                Some(v) => {
+                    return Err(bad(
+                        "cell.membrane_facet_mm",
+                        v,
+                        "must be positive and at most the specimen's radius",
+                    ))
+                }
+            },
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,
@@ -790,6 +834,7 @@ impl Scene {
         cfg.skin = self.skin;
         cfg.threads = threads;
         cfg.track_energy = track_energy;
+        cfg.energy_guard = Some(self.energy_guard);
         cfg
     }
 
@@ -874,6 +919,8 @@ fn servo_settings(
         volume_window_steps: count("servo.volume_window_steps", s.volume_window_steps)?,
         hold_steps: count("servo.hold_steps", s.hold_steps)?,
         max_consolidation_steps: count("servo.max_consolidation_steps", s.max_consolidation_steps)?,
+        pressure_ramp_rate: posv("servo.pressure_ramp_mpa_per_ms", s.pressure_ramp_mpa_per_ms)?
+            * 1e9,
         peak_min: Stress::from_mpa(posv("servo.peak_min_mpa", s.peak_min_mpa)?),
         post_peak_records: count("servo.post_peak_records", s.post_peak_records as u64)? as usize,
         loading_step_margin: s.loading_step_margin,

@@ -16,7 +16,8 @@ use std::path::{Path, PathBuf};
 /// One run of the study: what was changed, and whether it is its group's reference.
 #[derive(Debug, Clone)]
 pub struct Setting {
-    /// `resolution`, `timestep`, `platen_velocity`, `damping`, `feature` or `seed`.
+    /// `resolution`, `timestep`, `platen_velocity`, `damping`, `membrane_facet`, `feature` or
+    /// `seed`.
     pub group: &'static str,
     /// The value, as the scene key says it (`R_min 0.8 mm`, `safety 0.5`, `20 mm/s`, ...).
     pub label: String,
@@ -162,8 +163,26 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
             scene: s,
         });
     }
+    // membrane facets: edge in mean sphere diameters (the scene's default 1); the finest is the
+    // reference
+    let facets: &[f64] = if quick {
+        &[0.5, 1.0]
+    } else {
+        &[0.5, 0.75, 1.0, 1.5]
+    };
+    for (k, &f) in facets.iter().enumerate() {
+        let mut s = at(base.clone())?;
+        let mean_d = s.rmin * (1.0 + s.ratio);
+        s.membrane_facet = Some(f * mean_d);
+        out.push(Setting {
+            group: "membrane_facet",
+            label: format!("{f} d"),
+            reference: k == 0,
+            scene: s,
+        });
+    }
     // features: the scene as it is (the reference), without AE (and so without sensors), without
-    // sensors, with MCAP
+    // sensors, with MCAP, without the energy books (and their balance's watch)
     let full = at(base.clone())?;
     let mut no_ae = full.clone();
     no_ae.ae = None;
@@ -175,11 +194,14 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
         all_particles: false,
         color: crate::scene::McapColor::Displacement,
     });
+    let mut no_books = full.clone();
+    no_books.energy_books = false;
     for (label, s, r) in [
         ("as the scene", full.clone(), true),
         ("no AE, no sensors", no_ae, false),
         ("no sensors", no_sensors, false),
         ("with MCAP", mcap, false),
+        ("no energy books", no_books, false),
     ] {
         out.push(Setting {
             group: "feature",

@@ -291,11 +291,12 @@ fn a_small_run_writes_an_mcap_that_reads_back() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// A test that went wrong is an error, not a result: at σ3 = 100 MPa the small specimen's bonds
-/// break during consolidation and the servo never holds the pressure (issue 12's case). The run
-/// exits non-zero, says why, and leaves its records with failed.json but no summary.json.
+/// A test that went wrong is an error, not a result: at σ3 = 100 MPa (ramped) the small
+/// specimen's membrane is pushed through its surface spheres and turns inside out during
+/// consolidation (issue 12's case). The run exits non-zero, says why, and leaves its records
+/// with failed.json but no summary.json.
 #[test]
-fn a_consolidation_that_does_not_converge_is_an_error() {
+fn a_consolidation_that_went_wrong_is_an_error() {
     let d = tmp("p100");
     let scene = small_scene(&d);
     let out = d.join("run");
@@ -312,14 +313,14 @@ fn a_consolidation_that_does_not_converge_is_an_error() {
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("σ3 = 100 MPa went wrong") && err.contains("consolidation did not converge"),
+        err.contains("σ3 = 100 MPa went wrong") && err.contains("the membrane turned inside out"),
         "{err}"
     );
     assert!(out.join("failed.json").exists() && out.join("stress_strain.csv").exists());
     assert!(!out.join("summary.json").exists());
     let f: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("failed.json")).unwrap()).unwrap();
-    assert!(f["failed"].as_str().unwrap().contains("did not converge"));
+    assert!(f["failed"].as_str().unwrap().contains("inside out"));
     assert_eq!(f["test"]["consolidation_converged"], false);
     let _ = std::fs::remove_dir_all(&d);
 }

@@ -44,3 +44,30 @@ fn spheres_outside_are_counted_as_the_geometry_says() {
     ]);
     assert_eq!(m.spheres_outside(&outside), 4);
 }
+
+/// A dent: the nodes within ±0.3 rad of the x axis and ±8 mm of mid-height pushed in to 20 mm
+/// from the axis, as a membrane pushed between the surface spheres is. A centre 23 mm out on the
+/// x axis is then outside the rubber, though well inside every ring's circle; one 15 mm out is
+/// inside (its ray crosses the dent once); one 23 mm out on the far side (−x) is inside.
+#[test]
+fn a_sphere_beyond_a_dent_in_the_membrane_is_outside() {
+    let mut m = membrane();
+    let moved: Vec<(usize, Vec3)> = m
+        .vertices()
+        .iter()
+        .enumerate()
+        .filter(|(_, p)| p.y.atan2(p.x).abs() < 0.3 && (p.z - 0.05).abs() < 0.008)
+        .map(|(i, p)| {
+            let th = p.y.atan2(p.x);
+            (i, Vec3::new(0.020 * th.cos(), 0.020 * th.sin(), p.z))
+        })
+        .collect();
+    assert!(moved.len() >= 6, "the dent moves {} nodes", moved.len());
+    for (i, x) in moved {
+        m.set_vertex(i, x);
+    }
+    let beyond = spheres(&[[0.023, 0.0, 0.05]]);
+    assert_eq!(m.spheres_outside(&beyond), 1);
+    let inside = spheres(&[[0.015, 0.0, 0.05], [-0.023, 0.0, 0.05], [0.023, 0.0, 0.03]]);
+    assert_eq!(m.spheres_outside(&inside), 0);
+}

@@ -4,9 +4,9 @@
 //! compression. Each run ends either in a result that is one (consolidation converged, no sphere
 //! outside the membrane at any check, a positive finite peak and modulus) or in an error that
 //! says what went wrong; never in a panic or a summary that only looks like a result. Measured:
-//! the membrane 10⁻⁶ as stiff lets 2 spheres through during loading (a breach: the error says
-//! so), one as stiff as the rock carries the pressure itself and consolidation does not converge
-//! (the error says so); both radius ratios give results.
+//! the membrane 10⁻⁶ as stiff is pushed through the surface spheres as the pressure rises and
+//! turns inside out (the error says so), one as stiff as the rock carries the pressure itself and
+//! consolidation does not converge (the error says so); both radius ratios give results.
 use demae::run::{run_triaxial, RunError, RunOptions};
 use demae::scene::Scene;
 use demae::units::Stress;
@@ -65,13 +65,15 @@ fn membrane_to_rock_stiffness_contrast_of_1e_minus_6_and_1() {
             "membrane_modulus_mpa = 1.4 ",
             &format!("membrane_modulus_mpa = {mpa} "),
         )]);
-        match outcome(&scene, 2.0) {
-            Ok(q) => println!("contrast {label}: a result, q_peak {q:.2} MPa"),
-            Err(e) => {
-                println!("contrast {label}: {e}");
-                assert!(e.contains("went wrong") || e.contains("unstable"), "{e}");
-            }
-        }
+        // measured: neither is a result, and the error says why
+        let e = outcome(&scene, 2.0).expect_err(label);
+        println!("contrast {label}: {e}");
+        let why = if label == "1" {
+            "consolidation did not converge"
+        } else {
+            "the membrane turned inside out"
+        };
+        assert!(e.contains("went wrong") && e.contains(why), "{e}");
     }
 }
 
@@ -84,5 +86,37 @@ fn radius_ratios_1_and_5_in_unconfined_compression() {
         ]);
         let q = outcome(&scene, 0.0).unwrap_or_else(|e| panic!("ratio {ratio}: {e}"));
         println!("radius ratio {ratio}: q_peak {q:.2} MPa");
+    }
+}
+
+/// σ3 from 0 to 100 MPa on the small specimen, the pressure ramped: each pressure gives a result
+/// whose membrane held (no sphere outside at any check, `outcome` asserts it) or an error that
+/// names what went wrong, with its numbers. Unconfined compression is a result; above, on this
+/// coarse specimen (8 spheres across), the membrane transmits 97.7 % of σ3 at 10 MPa, outside
+/// the servo's 2 % tolerance: the consolidation does not converge and the error gives both
+/// stresses; at 30 and 100 MPa the rubber is pushed through the surface spheres and its mesh
+/// turns inside out (the error says so and names the keys that make a membrane hold).
+#[test]
+fn confining_pressures_from_0_to_100_mpa_give_a_result_or_say_why_not() {
+    let scene = small(&[]);
+    for s3 in [0.0, 10.0, 30.0, 100.0] {
+        match outcome(&scene, s3) {
+            Ok(q) => println!("σ3 = {s3} MPa: q_peak {q:.2} MPa"),
+            Err(e) => {
+                println!("σ3 = {s3} MPa: {e}");
+                assert!(s3 > 0.0, "σ3 = {s3} MPa: {e}");
+                if e.contains("did not converge") {
+                    assert!(e.contains("the membrane transmitted"), "{e}");
+                }
+                assert!(
+                    e.contains("went wrong")
+                        && (e.contains("inside out")
+                            || e.contains("breached")
+                            || e.contains("lost its integrity")
+                            || e.contains("did not converge")),
+                    "{e}"
+                );
+            }
+        }
     }
 }

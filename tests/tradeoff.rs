@@ -20,7 +20,8 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
         ("timestep", 4),
         ("platen_velocity", 5),
         ("damping", 3),
-        ("feature", 4),
+        ("membrane_facet", 4),
+        ("feature", 5),
         ("seed", 5),
     ] {
         assert_eq!((count(g), refs(g)), (n, 1), "{g}");
@@ -31,6 +32,15 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
     assert!((r("resolution").scene.rmin - 0.8e-3).abs() < 1e-12);
     assert_eq!(r("timestep").scene.timestep_safety, 0.5);
     assert!((r("platen_velocity").scene.platen_velocity - 5e-3).abs() < 1e-12);
+    // the finest membrane: facets of half the mean sphere diameter (R_min·(1 + ratio))
+    let mean_d = base.rmin * (1.0 + base.ratio);
+    assert!((r("membrane_facet").scene.membrane_facet.unwrap() - 0.5 * mean_d).abs() < 1e-12);
+    let books: Vec<bool> = list
+        .iter()
+        .filter(|s| s.group == "feature")
+        .map(|s| s.scene.energy_books)
+        .collect();
+    assert_eq!(books, [true, true, true, true, false]);
     for s in list.iter().filter(|s| s.group == "timestep") {
         assert_eq!(s.scene.rmin, base.rmin);
         assert_eq!(s.scene.platen_velocity, base.platen_velocity);

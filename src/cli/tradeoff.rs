@@ -165,7 +165,12 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
         s,
         "\nThe fastest setting of each numerical group with q_peak and E within {tol} % of its reference (damping is a model parameter: reported, not recommended):\n"
     );
-    for g in ["resolution", "timestep", "platen_velocity"] {
+    for g in [
+        "resolution",
+        "timestep",
+        "platen_velocity",
+        "membrane_facet",
+    ] {
         if let (Some(f), Some(r)) = (fastest_within(all, g, tol), reference(all, g)) {
             let (speed, dq, de) = against(&f, r);
             let _ = writeln!(
@@ -207,7 +212,14 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
 fn plot(path: &std::path::Path, all: &[Outcome]) -> anyhow::Result<()> {
     let mut pts = Vec::new();
     for o in all.iter().filter(|o| {
-        ["resolution", "timestep", "platen_velocity"].contains(&o.group.as_str()) && !o.reference
+        [
+            "resolution",
+            "timestep",
+            "platen_velocity",
+            "membrane_facet",
+        ]
+        .contains(&o.group.as_str())
+            && !o.reference
     }) {
         if let Some(r) = reference(all, &o.group) {
             let (_, dq, de) = against(o, r);

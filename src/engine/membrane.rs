@@ -1010,28 +1010,18 @@ impl Membrane {
             / self.n_around as f64
     }
     /// How many of `particles` have their centre outside the membrane: below its bottom ring or
-    /// above its top ring (beyond the platens it spans), or farther from the line through the
-    /// centroids of the two rings around its height than any node of those rings (the facets lie
-    /// within their nodes' circle, so such a centre is outside for sure: a breach, not the rubber
-    /// wrapping round the surface spheres).
+    /// above its top ring (beyond the platens it spans), or outside the tube its triangles make.
+    /// The last is decided by parity, as for any closed surface: a horizontal ray from the centre
+    /// radially outwards crosses the tube an odd number of times from inside, an even number
+    /// (0, or 2 where the rubber has folded round the sphere) from outside. So it holds for a
+    /// dented, folded or tangled mesh, where a sphere has passed between nodes pushed into the
+    /// specimen. Cost O(spheres + triangles): the triangles are binned by angle and height.
     pub fn spheres_outside(&self, particles: &Particles) -> usize {
         let n = self.n_around;
-        // per ring: mean z, centroid (x, y), largest node distance from it
-        let rings: Vec<(f64, f64, f64, f64)> = (0..self.n_rings)
-            .map(|j| {
-                let r = &self.x[j * n..(j + 1) * n];
-                let (sx, sy, sz) = r
-                    .iter()
-                    .fold((0.0, 0.0, 0.0), |a, p| (a.0 + p.x, a.1 + p.y, a.2 + p.z));
-                let (cx, cy, cz) = (sx / n as f64, sy / n as f64, sz / n as f64);
-                let rmax = r
-                    .iter()
-                    .map(|p| ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt())
-                    .fold(0.0, f64::max);
-                (cz, cx, cy, rmax)
-            })
-            .collect();
-        let (z_lo, z_hi) = (rings[0].0, rings[rings.len() - 1].0);
+        let ring_z =
+            |j: usize| self.x[j * n..(j + 1) * n].iter().map(|p| p.z).sum::<f64>() / n as f64;
+        let (z_lo, z_hi) = (ring_z(0), ring_z(self.n_rings - 1));
+        let bins = TriangleBins::new(&self.x, &self.tris, n, self.n_rings - 1, z_lo, z_hi);
         particles
             .pos
             .iter()
@@ -1039,19 +1029,26 @@ impl Membrane {
                 if !(p.z >= z_lo && p.z <= z_hi) {
                     return true;
                 }
-                let j = rings
-                    .partition_point(|r| r.0 <= p.z)
-                    .clamp(1, rings.len() - 1);
-                let (a, b) = (rings[j - 1], rings[j]);
-                let t = if b.0 > a.0 {
-                    (p.z - a.0) / (b.0 - a.0)
-                } else {
-                    0.0
-                };
-                let (cx, cy) = (a.1 + t * (b.1 - a.1), a.2 + t * (b.2 - a.2));
-                ((p.x - cx).powi(2) + (p.y - cy).powi(2)).sqrt() > a.3.max(b.3)
+                // the ray's direction: radial, or along x on the axis; nudged off the exact
+                // angle of the mesh's nodes so that it does not run through a vertex
+                let th = p.y.atan2(p.x) + 1e-7;
+                let d = Vec3::new(th.cos(), th.sin(), 0.0);
+                let hits = bins
+                    .near(th, p.z)
+                    .filter(|&&t| {
+                        let [a, b, c] = self.tris[t as usize].map(|i| self.x[i as usize]);
+                        ray_hits_triangle(p, &d, &a, &b, &c)
+                    })
+                    .count();
+                hits % 2 == 0
             })
             .count()
+    }
+    /// Move node `i` to `x` (tools and tests: a dented or folded membrane); the contact
+    /// candidates are rebuilt at the next step.
+    pub fn set_vertex(&mut self, i: usize, x: Vec3) {
+        self.x[i] = x;
+        self.invalidate_candidates();
     }
     pub fn vertices(&self) -> &[Vec3] {
         &self.x
@@ -1174,4 +1171,117 @@ impl Boundary for Membrane {
     fn as_any_mut(&mut self) -> &mut dyn std::any::Any {
         self
     }
+}
+
+/// The membrane's triangles binned by angle about the axis and height, for
+/// [`Membrane::spheres_outside`]: a triangle goes into every bin its (angle, z) extent touches;
+/// one that spans more than half a turn (near the axis, or tangled) into a list every query sees.
+struct TriangleBins {
+    n_th: usize,
+    n_z: usize,
+    z_lo: f64,
+    dz: f64,
+    /// CSR: the triangles of bin (i_th, i_z) are items[start[b]..start[b + 1]], b = i_z·n_th + i_th.
+    start: Vec<usize>,
+    items: Vec<u32>,
+    wide: Vec<u32>,
+}
+
+impl TriangleBins {
+    fn new(x: &[Vec3], tris: &[[u32; 3]], n_th: usize, n_z: usize, z_lo: f64, z_hi: f64) -> Self {
+        let (n_th, n_z) = (n_th.max(1), n_z.max(1));
+        let dz = ((z_hi - z_lo) / n_z as f64).max(f64::MIN_POSITIVE);
+        let tau = 2.0 * PI;
+        let dth = tau / n_th as f64;
+        let mut pairs: Vec<(usize, u32)> = Vec::new();
+        let mut wide = Vec::new();
+        for (t, tri) in tris.iter().enumerate() {
+            let p = tri.map(|i| x[i as usize]);
+            // angles unwrapped about the first node's
+            let t0 = p[0].y.atan2(p[0].x);
+            let th = p.map(|q| {
+                let mut a = q.y.atan2(q.x) - t0;
+                a -= tau * (a / tau).round();
+                t0 + a
+            });
+            let (lo, hi) = (
+                th.iter().cloned().fold(f64::MAX, f64::min),
+                th.iter().cloned().fold(f64::MIN, f64::max),
+            );
+            if hi - lo > PI || p.iter().any(|q| q.x.hypot(q.y) < 1e-9) {
+                wide.push(t as u32);
+                continue;
+            }
+            let zs = p.map(|q| q.z);
+            let z0 = ((zs.iter().cloned().fold(f64::MAX, f64::min) - z_lo) / dz).floor();
+            let z1 = ((zs.iter().cloned().fold(f64::MIN, f64::max) - z_lo) / dz).floor();
+            let (z0, z1) = (
+                z0.clamp(0.0, (n_z - 1) as f64) as usize,
+                z1.clamp(0.0, (n_z - 1) as f64) as usize,
+            );
+            let (a0, a1) = ((lo / dth).floor() as i64, (hi / dth).floor() as i64);
+            for iz in z0..=z1 {
+                for ia in a0..=a1 {
+                    let ith = ia.rem_euclid(n_th as i64) as usize;
+                    pairs.push((iz * n_th + ith, t as u32));
+                }
+            }
+        }
+        let nb = n_th * n_z;
+        let mut start = vec![0usize; nb + 1];
+        for &(b, _) in &pairs {
+            start[b + 1] += 1;
+        }
+        for b in 0..nb {
+            start[b + 1] += start[b];
+        }
+        let mut fill = start.clone();
+        let mut items = vec![0u32; pairs.len()];
+        for &(b, t) in &pairs {
+            items[fill[b]] = t;
+            fill[b] += 1;
+        }
+        TriangleBins {
+            n_th,
+            n_z,
+            z_lo,
+            dz,
+            start,
+            items,
+            wide,
+        }
+    }
+
+    /// The triangles a horizontal ray at angle `th` [rad] and height `z` can cross.
+    fn near(&self, th: f64, z: f64) -> impl Iterator<Item = &u32> {
+        let dth = 2.0 * PI / self.n_th as f64;
+        let ith = ((th / dth).floor() as i64).rem_euclid(self.n_th as i64) as usize;
+        let iz = (((z - self.z_lo) / self.dz).floor().max(0.0) as usize).min(self.n_z - 1);
+        let b = iz * self.n_th + ith;
+        self.items[self.start[b]..self.start[b + 1]]
+            .iter()
+            .chain(self.wide.iter())
+    }
+}
+
+/// Whether the ray from `o` along `d` (t > 0) crosses triangle abc (Möller–Trumbore).
+fn ray_hits_triangle(o: &Vec3, d: &Vec3, a: &Vec3, b: &Vec3, c: &Vec3) -> bool {
+    let (e1, e2) = (b - a, c - a);
+    let h = d.cross(&e2);
+    let det = e1.dot(&h);
+    if det.abs() < 1e-30 {
+        return false;
+    }
+    let f = 1.0 / det;
+    let s = o - a;
+    let u = f * s.dot(&h);
+    if !(0.0..=1.0).contains(&u) {
+        return false;
+    }
+    let q = s.cross(&e1);
+    let v = f * d.dot(&q);
+    if v < 0.0 || u + v > 1.0 {
+        return false;
+    }
+    f * e2.dot(&q) > 0.0
 }

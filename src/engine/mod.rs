@@ -58,6 +58,14 @@ pub enum EngineError {
     },
     #[error("the simulation became unstable at step {step} (particle {particle} has a non-finite position); the timestep is too large for the stiffnesses or an input is inconsistent")]
     Unstable { step: u64, particle: usize },
+    #[error("the energy balance broke at step {step}: kinetic + strain + dissipated − work drifted by {drift_j:.3e} J, {pct:.2} % of the energy that has passed through the specimen ({scale_j:.3e} J; the limit is {limit_pct} %): the integration is unstable or a force does work the books do not see")]
+    EnergyBalance {
+        step: u64,
+        drift_j: f64,
+        scale_j: f64,
+        pct: f64,
+        limit_pct: f64,
+    },
     #[error("could not build the thread pool: {0}")]
     ThreadPool(String),
 }
@@ -82,6 +90,10 @@ pub struct EngineConfig {
     pub skin: f64,
     /// Keep the energy books (costs a few per cent of a step).
     pub track_energy: bool,
+    /// With the books kept: stop with [`EngineError::EnergyBalance`] when the balance drifts
+    /// from its value after the first step by more than this fraction of the energy that has
+    /// passed through the system ([`EnergyGuard`]). None: no check.
+    pub energy_guard: Option<f64>,
     /// Worker threads; None = rayon's default (the number of cores).
     pub threads: Option<usize>,
 }
@@ -94,6 +106,7 @@ impl EngineConfig {
             timestep: Timestep::Auto { safety: 0.8 },
             skin: 1e-4,
             track_energy: true,
+            energy_guard: None,
             threads: None,
         }
     }
@@ -126,6 +139,37 @@ impl Energy {
             + self.dissipated_friction
             + self.released_breakage
             - self.work_external
+    }
+}
+
+/// The energy balance's watch ([`EngineConfig::energy_guard`]): the balance after the first
+/// step is the reference (the pack's contacts hold strain energy no work put there); the drift
+/// is measured against the energy that has passed through the system, the larger of |work| and
+/// kinetic + strain + dissipated + released (at least 1 nJ, so that float noise in an empty
+/// system is not a drift).
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EnergyGuard {
+    pub reference: Option<f64>,
+    /// The largest relative drift seen so far.
+    pub drift_max: f64,
+}
+
+impl EnergyGuard {
+    /// Watch the books after a step: the drift now, relative ([`EnergyGuard`]).
+    pub fn watch(&mut self, e: &Energy) -> (f64, f64, f64) {
+        let b = e.balance();
+        let r = *self.reference.get_or_insert(b);
+        let held = e.kinetic
+            + e.strain_contacts
+            + e.strain_bonds
+            + e.dissipated_damping
+            + e.dissipated_friction
+            + e.released_breakage;
+        let scale = e.work_external.abs().max(held).max(1e-9);
+        let drift = (b - r).abs();
+        let rel = drift / scale;
+        self.drift_max = self.drift_max.max(rel);
+        (drift, scale, rel)
     }
 }
 
@@ -211,6 +255,7 @@ pub struct Engine {
     steps: u64,
     cracks: Vec<Crack>,
     energy: Energy,
+    energy_guard: EnergyGuard,
     needs_rebuild: bool,
     rebuilds: u64,
     scratch: Vec<f64>,
@@ -300,6 +345,7 @@ impl Engine {
             steps: 0,
             cracks: Vec::new(),
             energy: Energy::default(),
+            energy_guard: EnergyGuard::default(),
             needs_rebuild: true,
             rebuilds: 0,
             scratch: Vec::new(),
@@ -757,7 +803,9 @@ impl Engine {
         lap.to(&mut times.energy);
         self.time += self.dt;
         self.steps += 1;
-        let checked = self.stage_stability();
+        let checked = self
+            .stage_stability()
+            .and_then(|_| self.stage_energy_guard());
         if checked.is_ok() {
             self.stage_boundaries();
             lap.to(&mut times.boundaries);
@@ -1025,6 +1073,29 @@ impl Engine {
         e.strain_bonds = bonds;
         e.strain_contacts = cs + ws;
         e.dissipated_friction += cf + wfr;
+    }
+
+    /// Stage 6b: the energy balance's watch, with the books kept and a limit set.
+    fn stage_energy_guard(&mut self) -> Result<(), EngineError> {
+        let (true, Some(limit)) = (self.config.track_energy, self.config.energy_guard) else {
+            return Ok(());
+        };
+        let (drift, scale, rel) = self.energy_guard.watch(&self.energy);
+        if rel > limit {
+            return Err(EngineError::EnergyBalance {
+                step: self.steps,
+                drift_j: drift,
+                scale_j: scale,
+                pct: rel * 100.0,
+                limit_pct: limit * 100.0,
+            });
+        }
+        Ok(())
+    }
+
+    /// The energy balance's watch: its reference and the largest drift so far.
+    pub fn energy_guard(&self) -> EnergyGuard {
+        self.energy_guard
     }
 
     /// Stage 7: stability (a non-finite position is an error) and the rebuild criterion.

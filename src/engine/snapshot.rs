@@ -38,6 +38,7 @@ pub struct EngineSnapshot {
     steps: u64,
     cracks: Vec<Crack>,
     energy: Energy,
+    energy_guard: EnergyGuard,
     needs_rebuild: bool,
     rebuilds: u64,
     /// How many boundaries the engine had (the ones handed back must be as many).
@@ -84,6 +85,7 @@ impl Engine {
             steps: self.steps,
             cracks: self.cracks.clone(),
             energy: self.energy,
+            energy_guard: self.energy_guard,
             needs_rebuild: self.needs_rebuild,
             rebuilds: self.rebuilds,
             n_boundaries: self.boundaries.len(),
@@ -165,6 +167,7 @@ impl Engine {
             steps: s.steps,
             cracks: s.cracks,
             energy: s.energy,
+            energy_guard: s.energy_guard,
             needs_rebuild: s.needs_rebuild,
             rebuilds: s.rebuilds,
             scratch: Vec::new(),

@@ -100,6 +100,12 @@ pub struct TestSummary {
     pub interrupted: bool,
     pub interrupted_stage: Option<String>,
     pub consolidation_converged: bool,
+    /// At the end of consolidation: the mean platen stress and the membrane's transmitted stress
+    /// [MPa] (smoothed as the servo sees them; null without a membrane).
+    #[serde(default)]
+    pub consolidated_platen_mpa: Option<f64>,
+    #[serde(default)]
+    pub consolidated_membrane_mpa: Option<f64>,
     /// Volume inside the confinement (or of the specimen's envelope) and platen separation at
     /// the end of consolidation [m³], [m].
     pub consolidated_volume_m3: f64,
@@ -113,6 +119,41 @@ pub struct TestSummary {
     pub spheres_outside: usize,
     #[serde(default)]
     pub breached_at_step: Option<u64>,
+    /// The energy books at the end of the test and the balance's largest drift (null when the
+    /// books were not kept: `[engine] energy_books = false`).
+    #[serde(default)]
+    pub energy: Option<EnergySummary>,
+}
+
+/// The energy books at the end of a test [J] ([`crate::engine::Energy`]): the work the platens
+/// and the membrane did on the specimen, where it went, and the largest drift of the balance
+/// over the test in % of the energy that had passed through the specimen.
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct EnergySummary {
+    pub work_external_j: f64,
+    pub kinetic_j: f64,
+    pub strain_contacts_j: f64,
+    pub strain_bonds_j: f64,
+    pub dissipated_damping_j: f64,
+    pub dissipated_friction_j: f64,
+    pub released_breakage_j: f64,
+    pub balance_drift_max_pct: f64,
+}
+
+impl EnergySummary {
+    fn of(e: &Engine) -> Option<EnergySummary> {
+        let b = e.energy();
+        e.config().track_energy.then(|| EnergySummary {
+            work_external_j: b.work_external,
+            kinetic_j: b.kinetic,
+            strain_contacts_j: b.strain_contacts,
+            strain_bonds_j: b.strain_bonds,
+            dissipated_damping_j: b.dissipated_damping,
+            dissipated_friction_j: b.dissipated_friction,
+            released_breakage_j: b.released_breakage,
+            balance_drift_max_pct: e.energy_guard().drift_max * 100.0,
+        })
+    }
 }
 
 pub struct TestOutput {
@@ -258,6 +299,10 @@ pub struct TestState {
     cracks: Cracks,
     steps_consolidation: u64,
     converged: bool,
+    /// The smoothed mean platen stress and the membrane's transmitted stress at the end of
+    /// consolidation [Pa] (None: no membrane).
+    #[serde(default)]
+    consolidated_stress: Option<(f64, f64)>,
     /// Wall time of the test before this session (a resumed test) [s].
     wall_time_before_s: f64,
 }
@@ -307,7 +352,17 @@ struct Consolidation {
     vol_steady: bool,
     /// The step at which spheres were found outside the membrane, and how many.
     breach: Option<(u64, usize)>,
+    /// The enclosed volume at the start [m³], and the step at which it had grown past
+    /// [`FLEW_APART`] times that or was no longer positive (the specimen flew apart, or the
+    /// mesh turned inside out: consolidation stops there).
+    vol0: f64,
+    flew_apart: Option<u64>,
 }
+
+/// Consolidation stops when the enclosed volume has grown past this many times its start (or is
+/// no longer positive: the mesh turned inside out): a specimen does not swell so under a
+/// confining pressure unless it has flown apart.
+pub const FLEW_APART: f64 = 1.5;
 
 /// What the loading stage measures as it goes ([`load`]).
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -373,26 +428,43 @@ impl Loading {
 
     /// No loading: the test ended during consolidation, interrupted or breached (the geometry
     /// is the state reached).
-    fn not_loaded(e: &Engine, cell: &Cell, breach: Option<(u64, usize)>) -> Loading {
+    fn not_loaded(e: &Engine, cell: &Cell, why: NotLoaded) -> Loading {
         let (h0, r_surface0, r0, v0) = Loading::geometry(e, cell);
+        let breach = match why {
+            NotLoaded::Breach(k, n) => Some((k, n)),
+            _ => None,
+        };
         Loading {
             k: 0,
             max_steps: 0,
             records: Vec::new(),
             peak: (0.0, 0.0, 0),
-            stop_reason: match breach {
-                Some((k, n)) => breached(k, n),
-                None => "interrupted during consolidation".into(),
+            stop_reason: match why {
+                NotLoaded::Breach(k, n) => breached(k, n),
+                NotLoaded::FlewApart(k) => format!(
+                    "the specimen flew apart during consolidation (enclosed volume beyond {FLEW_APART}× its start or not positive at step {k})"
+                ),
+                NotLoaded::Interrupted => "interrupted during consolidation".into(),
             },
             confining_dev: None,
             h0,
             v0,
             r_surface0,
             r0,
-            interrupted: breach.is_none(),
+            interrupted: matches!(why, NotLoaded::Interrupted),
             breach,
         }
     }
+}
+
+/// Why a test ended before loading.
+#[derive(Debug, Clone, Copy)]
+enum NotLoaded {
+    Interrupted,
+    /// (step, spheres outside the membrane).
+    Breach(u64, usize),
+    /// At this consolidation step.
+    FlewApart(u64),
 }
 
 /// The stop reason of a breach.
@@ -439,7 +511,9 @@ pub fn run_test(
     // the membrane, at σ3 before the engine steps it a first time (in add_boundary)
     let mem_id: Option<BoundaryId> = match membrane {
         Some(mut m) => {
-            m.set_pressure(confining.pa());
+            // the first step's pressure: the ramp's first value ([`ramp_pressure`])
+            let dt = e.dt();
+            m.set_pressure(ramp_pressure(&scene.servo, confining.pa(), dt, 1));
             Some(e.add_boundary(Box::new(m))?)
         }
         None => None,
@@ -451,6 +525,7 @@ pub fn run_test(
             Stage::Consolidation(Consolidation {
                 sm_c_lag: c.transmitted_stress(),
                 vol_ref: c.enclosed_volume(),
+                vol0: c.enclosed_volume(),
                 ..Consolidation::default()
             })
         }
@@ -460,6 +535,7 @@ pub fn run_test(
         stage,
         cracks: Cracks::default(),
         steps_consolidation: 0,
+        consolidated_stress: None,
         converged: mem_id.is_none(),
         wall_time_before_s: 0.0,
     };
@@ -540,12 +616,17 @@ fn drive(
                 t0,
             )?;
             st.steps_consolidation = c.k;
-            st.converged =
-                c.k < scene.servo.max_consolidation_steps && !stopped && c.breach.is_none();
+            st.consolidated_stress = Some((0.5 * (c.sm_b + c.sm_t), c.sm_c));
+            st.converged = c.k < consolidation_steps_allowed(&scene.servo, confining.pa(), e.dt())
+                && !stopped
+                && c.breach.is_none()
+                && c.flew_apart.is_none();
             stopped_in_consolidation = stopped;
-            match (stopped, c.breach) {
-                (false, None) => Ok(Loading::start(e, cell, scene)),
-                (_, b) => Err(b),
+            match (stopped, c.breach, c.flew_apart) {
+                (_, Some((k, n)), _) => Err(NotLoaded::Breach(k, n)),
+                (_, _, Some(k)) => Err(NotLoaded::FlewApart(k)),
+                (true, _, _) => Err(NotLoaded::Interrupted),
+                (false, None, None) => Ok(Loading::start(e, cell, scene)),
             }
         }
         Stage::Loading(l) => Ok(l),
@@ -562,7 +643,7 @@ fn drive(
             t0,
             scene,
         )?,
-        Err(breach) => Loading::not_loaded(e, cell, breach),
+        Err(why) => Loading::not_loaded(e, cell, why),
     };
     let interrupted_stage = if load.interrupted {
         let stage = if stopped_in_consolidation {
@@ -599,11 +680,14 @@ fn drive(
         interrupted: interrupted_stage.is_some(),
         interrupted_stage,
         consolidation_converged: st.converged,
+        consolidated_platen_mpa: st.consolidated_stress.map(|c| c.0 * 1e-6),
+        consolidated_membrane_mpa: st.consolidated_stress.map(|c| c.1 * 1e-6),
         consolidated_volume_m3: load.v0,
         consolidated_height_m: load.h0,
         consolidated_surface_radius_m: load.r_surface0,
         spheres_outside: load.breach.map_or(0, |b| b.1),
         breached_at_step: load.breach.map(|b| b.0),
+        energy: EnergySummary::of(e),
     };
     Ok(TestOutput {
         records,
@@ -629,7 +713,7 @@ fn consolidate(
     progress: Progress,
     t0: std::time::Instant,
 ) -> Result<(Consolidation, bool), EngineError> {
-    let max_steps = servo.max_consolidation_steps;
+    let max_steps = consolidation_steps_allowed(servo, confining, e.dt());
     let window = servo.volume_window_steps;
     let a = servo.smoothing;
     let mut interrupted = false;
@@ -640,6 +724,12 @@ fn consolidate(
         let k = c.k;
         cracks.take(e, 0.0);
         observer.on_step(e, 0.0);
+        // the pressure ramp: this step's target, and the membrane's pressure for the next step
+        let dt = e.dt();
+        let target = ramp_pressure(servo, confining, dt, k);
+        if let Some(m) = cell.membrane.and_then(|id| e.boundary_mut::<Membrane>(id)) {
+            m.set_pressure(ramp_pressure(servo, confining, dt, k + 1));
+        }
         let (sb, st) = cell.platen_stress(e);
         c.sm_b += (sb - c.sm_b) * a;
         c.sm_t += (st - c.sm_t) * a;
@@ -650,12 +740,11 @@ fn consolidate(
         c.sm_c += (c.sm_c_lag - c.sm_c) * a;
         c.sm_c_lag = mem.transmitted_stress();
         let v_now = mem.enclosed_volume();
-        // servo: move each platen so that its stress approaches σ3
-        let dt = e.dt();
+        // servo: move each platen so that its stress approaches σ3 (the ramp's value)
         for (w, s, sign) in [(0usize, sb, 1.0), (1usize, st, -1.0)] {
             let nc = e.walls()[w].contacts.max(servo.min_wall_contacts) as f64;
             let gain = servo.gain * cell.area / (nc * cell.kn_wall * dt);
-            let v = (gain * (confining - s)).clamp(-servo.max_velocity, servo.max_velocity);
+            let v = (gain * (target - s)).clamp(-servo.max_velocity, servo.max_velocity);
             e.walls_mut()[w].velocity = Vec3::new(0.0, 0.0, sign * v);
         }
         // the membrane keeps wrapping round the surface spheres after the stresses are right:
@@ -688,6 +777,14 @@ fn consolidate(
             if c.breach.is_some() {
                 return false;
             }
+            if !(v_now > 0.0 && v_now < FLEW_APART * c.vol0) {
+                log::warn!(
+                    "consolidation step {k}: the enclosed volume is {:.2}× its start: the specimen flew apart or the membrane turned inside out",
+                    v_now / c.vol0
+                );
+                c.flew_apart = Some(k);
+                return false;
+            }
             progress(
                 "consolidation",
                 0.0,
@@ -704,6 +801,7 @@ fn consolidate(
             stage: Stage::Consolidation(c.clone()),
             cracks: cracks.clone(),
             steps_consolidation: 0,
+            consolidated_stress: None,
             converged: false,
             wall_time_before_s: before + t0.elapsed().as_secs_f64(),
         });
@@ -711,6 +809,18 @@ fn consolidate(
         go_on
     })?;
     Ok((c, interrupted))
+}
+
+/// The confining pressure of consolidation step `k` (1, 2, ...) [Pa]: rising from 0 at the
+/// servo's ramp rate to σ3, then σ3.
+fn ramp_pressure(servo: &ServoSettings, confining: f64, dt: f64, k: u64) -> f64 {
+    (servo.pressure_ramp_rate * dt * k as f64).min(confining)
+}
+
+/// Steps consolidation may take: those of the pressure ramp and then the servo's allowance.
+fn consolidation_steps_allowed(servo: &ServoSettings, confining: f64, dt: f64) -> u64 {
+    let ramp = (confining / (servo.pressure_ramp_rate * dt)).ceil();
+    servo.max_consolidation_steps + if ramp.is_finite() { ramp as u64 } else { 0 }
 }
 
 /// Stage 2: axial loading at constant platen velocity, a record every `record_every` steps,
@@ -729,6 +839,7 @@ fn load(
 ) -> Result<Loading, EngineError> {
     let record_every = scene.output.record_every;
     let (steps_consolidation, converged) = (st.steps_consolidation, st.converged);
+    let consolidated_stress = st.consolidated_stress;
     let before = st.wall_time_before_s;
     let cracks = &mut st.cracks;
     let remaining = l.max_steps.saturating_sub(l.k);
@@ -750,6 +861,7 @@ fn load(
             stage: Stage::Loading(l.clone()),
             cracks: cracks.clone(),
             steps_consolidation,
+            consolidated_stress,
             converged,
             wall_time_before_s: before + t0.elapsed().as_secs_f64(),
         });

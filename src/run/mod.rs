@@ -328,17 +328,18 @@ pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
             s.spheres_outside
         ));
     }
-    if !s.consolidation_converged {
-        return Err(format!(
-            "the consolidation did not converge in {} steps (the servo never held the confining stress within its tolerance: [servo]); a pressure that breaks the bonds before loading, or a membrane stiff enough to carry the pressure itself, does this",
-            s.steps_consolidation
-        ));
-    }
     let v0 = cylinder_volume(scene);
-    let kept = (s.consolidated_volume_m3 > 0.0 && s.consolidated_volume_m3 < 3.0 * v0)
+    let kept = (s.consolidated_volume_m3 > 0.0
+        && s.consolidated_volume_m3 < crate::procedure::triaxial::FLEW_APART * v0)
         && (s.consolidated_surface_radius_m.is_finite()
             && s.consolidated_surface_radius_m < 1.5 * scene.radius)
         && (s.consolidated_height_m > 0.0 && s.consolidated_height_m < 1.5 * scene.height);
+    if s.consolidated_volume_m3 <= 0.0 {
+        return Err(format!(
+            "the membrane turned inside out during consolidation (its enclosed volume {:.3e} m³): the rubber was pushed through the surface spheres (a membrane too soft, or too coarse, for σ3: [cell] membrane_modulus_mpa, membrane_facet_mm, membrane_contact_modulus_gpa)",
+            s.consolidated_volume_m3
+        ));
+    }
     if !kept {
         return Err(format!(
             "the specimen lost its integrity: after consolidation its envelope has radius {:.2} mm, height {:.2} mm and volume {:.3e} m³ (the specimen: {:.2} mm, {:.2} mm, {:.3e} m³)",
@@ -348,6 +349,21 @@ pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
             scene.radius * 1e3,
             scene.height * 1e3,
             v0
+        ));
+    }
+    if !s.consolidation_converged {
+        let held = match (s.consolidated_platen_mpa, s.consolidated_membrane_mpa) {
+            (Some(p), Some(m)) => format!(
+                ": at its end the platens held {p:.3} MPa and the membrane transmitted {m:.3} MPa of σ3 = {} MPa (tolerances {} % and {} %)",
+                s.confining_mpa,
+                scene.servo.stress_tolerance * 100.0,
+                scene.servo.membrane_tolerance * 100.0
+            ),
+            _ => String::new(),
+        };
+        return Err(format!(
+            "the consolidation did not converge in {} steps (the servo never held the confining stress within its tolerance: [servo]){held}; a pressure that breaks the bonds before loading, or a membrane stiff enough to carry the pressure itself, does this",
+            s.steps_consolidation
         ));
     }
     if !(s.peak_deviatoric_mpa > 0.0 && s.peak_deviatoric_mpa.is_finite()) {
@@ -434,7 +450,7 @@ pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Option<Membrane>, R
         thickness: scene.membrane_thickness,
         pressure: s3.pa(),
         contact_modulus: scene.membrane_contact_modulus,
-        edge_length: mean_d,
+        edge_length: scene.membrane_facet.unwrap_or(mean_d),
         skin: 0.3 * scene.rmin,
         ..Default::default()
     };
@@ -467,7 +483,7 @@ pub fn run_test(
         None => None,
     };
     let mcap = mcap_observer(scene, specimen, s3, dir, array.as_ref())?;
-    let track_energy = mcap.is_some();
+    let track_energy = scene.energy_books || mcap.is_some();
     let stream = match (dir, &resumed) {
         (Some(d), Some(b)) => Some(crate::output::stream::StreamFiles::resume(
             d,
