@@ -15,6 +15,13 @@
 //! `recorded = false` are skipped, so a `hits.csv` reads back as the picks it contains. Blank lines
 //! and lines starting with `#` are skipped. Row numbers in messages are line numbers in the file
 //! (the header is the first non-comment line).
+//!
+//! The file is split into records by the `csv` crate: quoted fields (`"S1"`, a quoted field may
+//! hold the delimiter), CRLF line endings, a UTF-8 byte-order mark at the start, spaces around
+//! fields. The delimiter is `,`, or `;` (or a tab) when the header line has no comma but holds
+//! that character (what a spreadsheet set to a European locale exports; a decimal comma is not
+//! read: such a value is refused by name). The fields are checked here, not by serde, so that
+//! each message names the row, the field and the value.
 
 use super::array::SensorArray;
 use super::locate::{LocateStatus, Location};
@@ -33,6 +40,13 @@ pub enum CsvError {
         what: &'static str,
         column: &'static str,
         header: String,
+    },
+    /// A record the `csv` crate could not read.
+    #[error("{what}: row {row}: {message}")]
+    Syntax {
+        what: &'static str,
+        row: usize,
+        message: String,
     },
     #[error("{what}: row {row}: expected {expected} fields as in the header, found {found}")]
     FieldCount {
@@ -61,40 +75,110 @@ pub enum CsvError {
     },
 }
 
-struct Table<'a> {
+/// The header (lower case) and the data rows, each with its line number in the file.
+struct Table {
     header: Vec<String>,
-    rows: Vec<(usize, Vec<&'a str>)>,
+    rows: Vec<(usize, csv::StringRecord)>,
 }
 
-fn split_row(line: &str) -> Vec<&str> {
-    line.split(',')
-        .map(|f| f.trim().trim_matches('"').trim())
-        .collect()
+/// The delimiter: `,` unless the header line (the first line neither blank nor a comment) has no
+/// comma and holds a `;` or a tab.
+fn delimiter(text: &str) -> u8 {
+    let header = text
+        .trim_start_matches('\u{feff}')
+        .lines()
+        .map(str::trim)
+        .find(|l| !l.is_empty() && !l.starts_with('#'))
+        .unwrap_or("");
+    match (
+        header.contains(','),
+        header.contains(';'),
+        header.contains('\t'),
+    ) {
+        (false, true, _) => b';',
+        (false, false, true) => b'\t',
+        _ => b',',
+    }
 }
 
-fn read_table<'a>(text: &'a str, what: &'static str) -> Result<Table<'a>, CsvError> {
+/// The line numbers of the records, counted from the text itself. The `csv` crate's
+/// `Position` of a record is where its reader stood when it began the record, before the line
+/// breaks and comment lines it skipped (csv 1.4: in `h\n# c\n2\n` the record `2` is placed at
+/// the comment, line 2; with CRLF endings one line earlier still, at the `\n` of the previous
+/// line's `\r\n`): the record's first byte is found by skipping those here.
+struct Lines<'a> {
+    text: &'a [u8],
+    byte: usize,
+    line: usize,
+}
+
+impl Lines<'_> {
+    /// The line of the record whose reading began at `pos`; records come in file order.
+    fn at(&mut self, pos: Option<&csv::Position>) -> usize {
+        let t = self.text;
+        let mut i = pos.map_or(self.byte, |p| p.byte() as usize);
+        if i == 0 && t.starts_with("\u{feff}".as_bytes()) {
+            i = 3;
+        }
+        loop {
+            while i < t.len() && (t[i] == b'\r' || t[i] == b'\n') {
+                i += 1;
+            }
+            if i < t.len() && t[i] == b'#' {
+                while i < t.len() && t[i] != b'\r' && t[i] != b'\n' {
+                    i += 1;
+                }
+            } else {
+                break;
+            }
+        }
+        let i = i.max(self.byte).min(t.len());
+        self.line += t[self.byte..i].iter().filter(|&&b| b == b'\n').count();
+        self.byte = i;
+        self.line
+    }
+}
+
+fn read_table(text: &str, what: &'static str) -> Result<Table, CsvError> {
+    let mut rd = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .delimiter(delimiter(text))
+        .comment(Some(b'#'))
+        .trim(csv::Trim::All)
+        .flexible(true)
+        .from_reader(text.as_bytes());
+    let mut lines = Lines {
+        text: text.as_bytes(),
+        byte: 0,
+        line: 1,
+    };
     let mut header: Option<Vec<String>> = None;
     let mut rows = Vec::new();
-    for (i, raw) in text.lines().enumerate() {
-        let line = raw.trim().trim_start_matches('\u{feff}');
-        if line.is_empty() || line.starts_with('#') {
+    for rec in rd.records() {
+        let rec = rec.map_err(|e| CsvError::Syntax {
+            what,
+            row: lines.at(e.position()),
+            message: e.to_string(),
+        })?;
+        let row = lines.at(rec.position());
+        // a line of spaces only, or a comment indented by spaces (the crate skips only `#` in
+        // the first column and lines with nothing on them)
+        let first = rec.get(0).unwrap_or("");
+        if (rec.len() == 1 && first.is_empty()) || first.starts_with('#') {
             continue;
         }
         match &header {
-            None => {
-                header = Some(split_row(line).iter().map(|s| s.to_lowercase()).collect());
-            }
+            None => header = Some(rec.iter().map(str::to_lowercase).collect()),
             Some(h) => {
-                let f = split_row(line);
-                if f.len() != h.len() {
+                if rec.len() != h.len() {
                     return Err(CsvError::FieldCount {
                         what,
-                        row: i + 1,
+                        row,
                         expected: h.len(),
-                        found: f.len(),
+                        found: rec.len(),
                     });
                 }
-                rows.push((i + 1, f));
+                rows.push((row, rec));
             }
         }
     }
@@ -102,7 +186,7 @@ fn read_table<'a>(text: &'a str, what: &'static str) -> Result<Table<'a>, CsvErr
     Ok(Table { header, rows })
 }
 
-impl Table<'_> {
+impl Table {
     fn col(&self, what: &'static str, name: &'static str) -> Result<usize, CsvError> {
         self.opt_col(name).ok_or_else(|| CsvError::MissingColumn {
             what,
@@ -190,8 +274,8 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
                 }
             }
         }
-        let event = parse_event_id(W, row, f[ce])?;
-        let sensor = f[cs];
+        let event = parse_event_id(W, row, &f[ce])?;
+        let sensor = &f[cs];
         if array.index_of(sensor).is_none() {
             let ids: Vec<&str> = array.sensors.iter().map(|s| s.id.as_str()).collect();
             return Err(CsvError::BadField {
@@ -206,9 +290,9 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
                 ),
             });
         }
-        let arrival = parse_f64(W, row, "arrival_s", f[ct])?;
+        let arrival = parse_f64(W, row, "arrival_s", &f[ct])?;
         let amplitude = match ca {
-            Some(c) if !f[c].is_empty() => Some(parse_f64(W, row, "amplitude_db", f[c])?),
+            Some(c) if !f[c].is_empty() => Some(parse_f64(W, row, "amplitude_db", &f[c])?),
             _ => None,
         };
         let key = (event, sensor.to_string());
@@ -248,11 +332,11 @@ pub fn parse_points_mm(text: &str) -> Result<Vec<NamedPoint>, CsvError> {
     let ci = t.opt_col("event_id");
     let mut out = Vec::new();
     for (row, f) in &t.rows {
-        let x = parse_f64(W, *row, "x_mm", f[cx])?;
-        let y = parse_f64(W, *row, "y_mm", f[cy])?;
-        let z = parse_f64(W, *row, "z_mm", f[cz])?;
+        let x = parse_f64(W, *row, "x_mm", &f[cx])?;
+        let y = parse_f64(W, *row, "y_mm", &f[cy])?;
+        let z = parse_f64(W, *row, "z_mm", &f[cz])?;
         let id = match ci {
-            Some(c) => Some(parse_event_id(W, *row, f[c])?),
+            Some(c) => Some(parse_event_id(W, *row, &f[c])?),
             None => None,
         };
         out.push((id, Vector3::new(x, y, z) * 1e-3));
