@@ -1,8 +1,8 @@
-//! The AE catalogue's CSV files: `events.csv` and `crack_id,event_id`.
+//! The AE catalogue's CSV files: `events.csv` and `crack_id,event_id` (written by `csv::Writer`
+//! from fields formatted here: `files::CsvText`).
 
-use super::files::{save, OutputError};
+use super::files::{save, CsvText, OutputError};
 use crate::ae::AeCatalogue;
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// Header of `events.csv`. Positions in mm, times in s, moments in N·m.
@@ -13,55 +13,52 @@ eig1_nm,eig2_nm,eig3_nm,iso_pct,dc_pct,clvd_pct,truncated,mw_2d,source_diameter_
 
 /// The `events.csv` text (header [`EVENTS_CSV_HEADER`], one row per event).
 pub fn events_csv(cat: &AeCatalogue) -> String {
-    let mut s = String::with_capacity(300 * (cat.events.len() + 1));
-    let _ = writeln!(s, "{EVENTS_CSV_HEADER}");
+    let mut s = CsvText::new("", EVENTS_CSV_HEADER);
     for e in &cat.events {
         let t = &e.tensor;
         let d = &e.decomposition;
-        let _ = writeln!(
-            s,
-            "{},{:e},{:e},{:e},{:e},{:.6},{:.6},{:.6},{},{},{},{:e},{:.4},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:e},{:.3},{:.3},{:.3},{},{:.4},{:.4},{}",
-            e.id,
-            e.start_time,
-            e.end_time,
-            e.peak_time,
-            e.axial_strain_start,
-            e.centre[0] * 1e3,
-            e.centre[1] * 1e3,
-            e.centre[2] * 1e3,
-            e.n_cracks(),
-            e.n_tensile,
-            e.n_shear,
-            e.m0,
-            e.mw,
-            t.m_xx,
-            t.m_yy,
-            t.m_zz,
-            t.m_xy,
-            t.m_xz,
-            t.m_yz,
-            e.eigenvalues[0],
-            e.eigenvalues[1],
-            e.eigenvalues[2],
-            d.iso_pct,
-            d.dc_pct,
-            d.clvd_pct,
-            e.truncated,
-            e.mw_2d,
-            e.source_diameter_m * 1e3,
-            e.late_baselines
-        );
+        s.row([
+            e.id.to_string(),
+            format!("{:e}", e.start_time),
+            format!("{:e}", e.end_time),
+            format!("{:e}", e.peak_time),
+            format!("{:e}", e.axial_strain_start),
+            format!("{:.6}", e.centre[0] * 1e3),
+            format!("{:.6}", e.centre[1] * 1e3),
+            format!("{:.6}", e.centre[2] * 1e3),
+            e.n_cracks().to_string(),
+            e.n_tensile.to_string(),
+            e.n_shear.to_string(),
+            format!("{:e}", e.m0),
+            format!("{:.4}", e.mw),
+            format!("{:e}", t.m_xx),
+            format!("{:e}", t.m_yy),
+            format!("{:e}", t.m_zz),
+            format!("{:e}", t.m_xy),
+            format!("{:e}", t.m_xz),
+            format!("{:e}", t.m_yz),
+            format!("{:e}", e.eigenvalues[0]),
+            format!("{:e}", e.eigenvalues[1]),
+            format!("{:e}", e.eigenvalues[2]),
+            format!("{:.3}", d.iso_pct),
+            format!("{:.3}", d.dc_pct),
+            format!("{:.3}", d.clvd_pct),
+            e.truncated.to_string(),
+            format!("{:.4}", e.mw_2d),
+            format!("{:.4}", e.source_diameter_m * 1e3),
+            e.late_baselines.to_string(),
+        ]);
     }
-    s
+    s.finish()
 }
 
 /// The `crack_id,event_id` text, one row per crack.
 pub fn crack_events_csv(cat: &AeCatalogue) -> String {
-    let mut s = String::from("crack_id,event_id\n");
+    let mut s = CsvText::new("", "crack_id,event_id");
     for (c, e) in cat.crack_event.iter().enumerate() {
-        let _ = writeln!(s, "{c},{e}");
+        s.row([c.to_string(), e.to_string()]);
     }
-    s
+    s.finish()
 }
 
 /// [`events_csv`] into `path` (atomically).

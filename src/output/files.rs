@@ -72,3 +72,49 @@ pub(crate) fn draw_atomic(
     }
     std::fs::rename(&tmp, path).map_err(OutputError::io(path))
 }
+
+/// A CSV file's text written by `csv::Writer` from fields the caller formats: the number formats
+/// are each file's own (`{:.6}`, `{:e}`, ...), so the files stay as they were; the crate adds the
+/// quoting a field needs (a sensor id or a reason holding a comma, a quote or a line break), which
+/// no number does. Rows end in `\n`.
+pub(crate) struct CsvText(csv::Writer<Vec<u8>>);
+
+impl CsvText {
+    /// A file that starts with `preamble` (written as it is: e.g. a `#` comment line ending in
+    /// `\n`, or nothing) and then the header `header` (the column names, comma-separated).
+    pub(crate) fn new(preamble: &str, header: &str) -> CsvText {
+        let mut t = CsvText(csv::Writer::from_writer(preamble.as_bytes().to_vec()));
+        t.row(header.split(','));
+        t
+    }
+
+    /// One row.
+    pub(crate) fn row<I, T>(&mut self, fields: I)
+    where
+        I: IntoIterator<Item = T>,
+        T: AsRef<[u8]>,
+    {
+        // writing into memory: the only error csv::Writer can meet is one of its writer's
+        self.0
+            .write_record(fields)
+            .expect("a CSV row written into memory");
+    }
+
+    /// The text.
+    pub(crate) fn finish(self) -> String {
+        let bytes = self
+            .0
+            .into_inner()
+            .unwrap_or_else(|_| unreachable!("flushing into memory cannot fail"));
+        String::from_utf8(bytes).expect("CSV of UTF-8 fields is UTF-8")
+    }
+}
+
+/// A `csv::Error` of a file writer as the I/O error it carries (its message is then the
+/// operating system's, as for the other files), or the crate's own message.
+pub(crate) fn csv_io(e: csv::Error) -> std::io::Error {
+    match e.into_kind() {
+        csv::ErrorKind::Io(e) => e,
+        other => std::io::Error::other(format!("{other:?}")),
+    }
+}

@@ -1,6 +1,7 @@
 //! The run folder of a triaxial test: stress_strain.csv, cracks.csv, summary.json and a plot.
 //! Files are written to a temporary name and renamed, so a folder never holds a half file.
 
+use super::files::CsvText;
 use crate::procedure::triaxial::{CrackRow, Record};
 use plotters::prelude::*;
 use std::io::Write;
@@ -20,73 +21,74 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     std::fs::rename(&tmp, path)
 }
 
+/// The `stress_strain.csv` text: the header [`STRESS_STRAIN_HEADER`], one row per record.
 pub fn stress_strain_csv(records: &[Record]) -> String {
-    let mut s = String::from(STRESS_STRAIN_HEADER);
+    let mut t = CsvText::new("", STRESS_STRAIN_HEADER);
     for r in records {
-        s.push_str(&stress_strain_row(r));
+        t.row(stress_strain_row(r));
     }
-    s
+    t.finish()
 }
 
-/// The header line of `stress_strain.csv`.
-pub const STRESS_STRAIN_HEADER: &str = "step,time_s,stage,axial_strain,axial_stress_mpa,deviatoric_stress_mpa,confining_stress_mpa,lateral_strain,volumetric_strain,lateral_strain_envelope,tensile_cracks,shear_cracks,platen_imbalance\n";
+/// The columns of `stress_strain.csv`.
+pub const STRESS_STRAIN_HEADER: &str = "step,time_s,stage,axial_strain,axial_stress_mpa,deviatoric_stress_mpa,confining_stress_mpa,lateral_strain,volumetric_strain,lateral_strain_envelope,tensile_cracks,shear_cracks,platen_imbalance";
 
-/// One line of `stress_strain.csv` (the streamed file and the final one share it).
-pub fn stress_strain_row(r: &Record) -> String {
-    format!(
-        "{},{:.9e},{},{:.6e},{:.6},{:.6},{:.6},{:.6e},{:.6e},{:.6e},{},{},{:.4e}\n",
-        r.step,
-        r.time_s,
-        r.stage,
-        r.axial_strain,
-        r.axial_stress_mpa,
-        r.deviatoric_stress_mpa,
-        r.confining_stress_mpa,
-        r.lateral_strain,
-        r.volumetric_strain,
-        r.lateral_strain_envelope,
-        r.tensile_cracks,
-        r.shear_cracks,
-        r.platen_imbalance
-    )
+/// The fields of one row of `stress_strain.csv` (the streamed file and the final one share it).
+pub fn stress_strain_row(r: &Record) -> [String; 13] {
+    [
+        r.step.to_string(),
+        format!("{:.9e}", r.time_s),
+        r.stage.to_string(),
+        format!("{:.6e}", r.axial_strain),
+        format!("{:.6}", r.axial_stress_mpa),
+        format!("{:.6}", r.deviatoric_stress_mpa),
+        format!("{:.6}", r.confining_stress_mpa),
+        format!("{:.6e}", r.lateral_strain),
+        format!("{:.6e}", r.volumetric_strain),
+        format!("{:.6e}", r.lateral_strain_envelope),
+        r.tensile_cracks.to_string(),
+        r.shear_cracks.to_string(),
+        format!("{:.4e}", r.platen_imbalance),
+    ]
 }
 
-/// The header line of `cracks.csv`.
-pub const CRACKS_HEADER: &str = "id,time_s,step,axial_strain,x_mm,y_mm,z_mm,nx,ny,nz,bond_radius_mm,kind,particle_a,particle_b,event_id\n";
+/// The columns of `cracks.csv`.
+pub const CRACKS_HEADER: &str = "id,time_s,step,axial_strain,x_mm,y_mm,z_mm,nx,ny,nz,bond_radius_mm,kind,particle_a,particle_b,event_id";
 
-/// One line of `cracks.csv`: crack `k`, its AE event (empty when none or not known yet).
-pub fn crack_row(k: usize, c: &CrackRow, event: Option<u64>) -> String {
+/// The fields of one row of `cracks.csv`: crack `k`, its AE event (empty when none or not known
+/// yet).
+pub fn crack_row(k: usize, c: &CrackRow, event: Option<u64>) -> [String; 15] {
     let cr = &c.crack;
-    let ev = event.map_or(String::new(), |v| v.to_string());
-    format!(
-        "{k},{:.9e},{},{:.6e},{:.4},{:.4},{:.4},{:.5},{:.5},{:.5},{:.4},{},{},{},{ev}\n",
-        cr.time,
-        cr.step,
-        c.axial_strain,
-        cr.position.x * 1e3,
-        cr.position.y * 1e3,
-        cr.position.z * 1e3,
-        cr.normal.x,
-        cr.normal.y,
-        cr.normal.z,
-        cr.bond_radius * 1e3,
-        cr.kind.as_str(),
-        cr.particles[0],
-        cr.particles[1],
-    )
+    [
+        k.to_string(),
+        format!("{:.9e}", cr.time),
+        cr.step.to_string(),
+        format!("{:.6e}", c.axial_strain),
+        format!("{:.4}", cr.position.x * 1e3),
+        format!("{:.4}", cr.position.y * 1e3),
+        format!("{:.4}", cr.position.z * 1e3),
+        format!("{:.5}", cr.normal.x),
+        format!("{:.5}", cr.normal.y),
+        format!("{:.5}", cr.normal.z),
+        format!("{:.4}", cr.bond_radius * 1e3),
+        cr.kind.as_str().to_string(),
+        cr.particles[0].to_string(),
+        cr.particles[1].to_string(),
+        event.map_or(String::new(), |v| v.to_string()),
+    ]
 }
 
-/// `event` holds the AE event id of each crack when the AE model ran.
+/// The `cracks.csv` text; `event` holds the AE event id of each crack when the AE model ran.
 pub fn cracks_csv(cracks: &[CrackRow], event: Option<&[Option<u64>]>) -> String {
-    let mut s = String::from(CRACKS_HEADER);
+    let mut t = CsvText::new("", CRACKS_HEADER);
     for (k, c) in cracks.iter().enumerate() {
-        s.push_str(&crack_row(
+        t.row(crack_row(
             k,
             c,
             event.and_then(|e| e.get(k).copied().flatten()),
         ));
     }
-    s
+    t.finish()
 }
 
 /// Deviatoric stress and volumetric strain against axial strain (PNG).

@@ -2,7 +2,7 @@
 //! `events.csv`, `hits.csv`, `located.csv`, `summary.json`, the plots, and for a multi-pressure
 //! run `table.md`/`table.csv`. Every file is written atomically (temporary name, then rename).
 
-use super::files::{draw_atomic, save};
+use super::files::{draw_atomic, save, CsvText};
 use super::results::{cracks_csv, plot_stress_strain, stress_strain_csv};
 use super::OutputError;
 use crate::run::TestResults;
@@ -338,7 +338,7 @@ pub fn write_table(
     tests: &[TableRow],
     lab: Option<&LabResults>,
 ) -> Result<String, OutputError> {
-    let mut csv = String::from("sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,mw_2d_min,mw_2d_max,mw_2d_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct\n");
+    let mut csv = CsvText::new("", "sigma3_mpa,q_peak_mpa,e_gpa,nu,tensile_cracks,shear_cracks,paper_q_peak_mpa,paper_e_gpa,paper_nu,ae_events,single_crack_pct,largest_event_cracks,mw_min,mw_max,mw_mode_bin,mw_2d_min,mw_2d_max,mw_2d_mode_bin,events_before_half_peak_pct,events_by_peak_pct,events_after_peak_pct");
     let mut md = String::from("| σ3 (MPa) | q_peak (MPa) | E (GPa) | ν | cracks T/S | paper q_peak | paper E | paper ν | AE events | single-crack % | largest | Mw range | Mw mode | 2D-equiv. Mw range | 2D-equiv. mode | before ½ peak % | by peak % | after peak % |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n");
     for t in tests {
         let r = &t.summary;
@@ -381,17 +381,37 @@ pub fn write_table(
             }
             None => Default::default(),
         };
-        csv.push_str(&format!(
-            "{},{:.3},{:.3},{:.4},{},{},{pq},{pe},{pn},{n},{single},{largest},{mwmin},{mwmax},{mode},{},{},{},{before},{by},{after}\n",
-            r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks, m2[0], m2[1], m2[2]
-        ));
         md.push_str(&format!(
             "| {} | {:.2} | {:.2} | {:.3} | {}/{} | {pq} | {pe} | {pn} | {n} | {single} | {largest} | {mwmin}..{mwmax} | {mode} | {}..{} | {} | {before} | {by} | {after} |\n",
             r.confining_mpa, r.peak_deviatoric_mpa, r.young_modulus_gpa, r.poisson_ratio, r.tensile_cracks, r.shear_cracks, m2[0], m2[1], m2[2]
         ));
+        let [m2a, m2b, m2c] = m2;
+        csv.row([
+            r.confining_mpa.to_string(),
+            format!("{:.3}", r.peak_deviatoric_mpa),
+            format!("{:.3}", r.young_modulus_gpa),
+            format!("{:.4}", r.poisson_ratio),
+            r.tensile_cracks.to_string(),
+            r.shear_cracks.to_string(),
+            pq,
+            pe,
+            pn,
+            n,
+            single,
+            largest,
+            mwmin,
+            mwmax,
+            mode,
+            m2a,
+            m2b,
+            m2c,
+            before,
+            by,
+            after,
+        ]);
     }
     md.push_str("\nPaper (2D PFC DEM-AE): tensile cracks 2–2.5× shear; >85–90 % single-crack events; largest event 8 (0.5 MPa) to 15 (6 MPa) cracks; Mw mostly −6.0..−4.5, mode −5.25..−5.0 (2D magnitudes: compare the 2D-equivalent columns); ~0 % before ½ peak, 20–35 % by the peak, 70–80 % after.\n");
-    put(out, "table.csv", csv.as_bytes())?;
+    put(out, "table.csv", csv.finish().as_bytes())?;
     put(out, "table.md", md.as_bytes())?;
     Ok(md)
 }

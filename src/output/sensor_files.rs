@@ -1,36 +1,36 @@
 //! The sensor layer's files: `hits.csv`, `located.csv`, the known-source resolution map (CSV
-//! and PNG). Text builders return the file's text; the `save_*` functions write it atomically.
+//! and PNG). Text builders return the file's text (written by `csv::Writer` from fields formatted
+//! here: `files::CsvText`); the `save_*` functions write it atomically.
 //! Reading picks files is input parsing and stays in `crate::sensors::picks`.
 
-use super::files::{draw_atomic, save, OutputError};
+use super::files::{draw_atomic, save, CsvText, OutputError};
 use crate::sensors::stats::quantile;
 use crate::sensors::{CatalogueReport, Hit, LocatedEvent, ResolutionMap, SensorArray, Specimen};
-use std::fmt::Write as _;
 use std::path::Path;
 
 /// The `hits.csv` text: `event_id,sensor_id,arrival_s,amplitude_db,recorded,
 /// amplitude_unclipped_db` (the last: before the digitiser's full scale; empty if not known).
 pub fn hits_csv(hits: &[Hit]) -> String {
-    let mut s =
-        String::from("event_id,sensor_id,arrival_s,amplitude_db,recorded,amplitude_unclipped_db\n");
+    let mut s = CsvText::new(
+        "",
+        "event_id,sensor_id,arrival_s,amplitude_db,recorded,amplitude_unclipped_db",
+    );
     let db = |v: Option<f64>| {
         v.filter(|a| a.is_finite())
             .map(|a| format!("{a:.3}"))
             .unwrap_or_default()
     };
     for h in hits {
-        let _ = writeln!(
-            s,
-            "{},{},{:.12e},{},{},{}",
-            h.event_id,
-            h.sensor_id,
-            h.arrival_s,
+        s.row([
+            h.event_id.to_string(),
+            h.sensor_id.clone(),
+            format!("{:.12e}", h.arrival_s),
             db(h.amplitude_db),
-            h.recorded,
-            db(h.unclipped_db)
-        );
+            h.recorded.to_string(),
+            db(h.unclipped_db),
+        ]);
     }
-    s
+    s.finish()
 }
 
 /// The `located.csv` text. Columns: `event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,
@@ -43,10 +43,11 @@ pub fn hits_csv(hits: &[Hit]) -> String {
 /// alt_z_mm` (the second solution of an ambiguous event) and `vp_vertical_m_s`. Empty fields
 /// where a value does not exist (e.g. too few hits).
 fn located_csv(events: &[LocatedEvent]) -> String {
-    let mut s = String::from(
+    let mut s = CsvText::new(
+        "",
         "event_id,status,x_mm,y_mm,z_mm,t0_s,rms_s,n_hits,semi_axis1_95_mm,semi_axis2_95_mm,\
          semi_axis3_95_mm,origin_x_mm,origin_y_mm,origin_z_mm,distance_mm,vp_m_s,reason,n_picks,\
-         rejected_picks,chi2,alt_x_mm,alt_y_mm,alt_z_mm,vp_vertical_m_s\n",
+         rejected_picks,chi2,alt_x_mm,alt_y_mm,alt_z_mm,vp_vertical_m_s",
     );
     let mm = |v: Option<f64>| v.map(|v| format!("{:.4}", v * 1e3)).unwrap_or_default();
     let sci = |v: Option<f64>| v.map(|v| format!("{v:.9e}")).unwrap_or_default();
@@ -71,17 +72,15 @@ fn located_csv(events: &[LocatedEvent]) -> String {
                 )
             })
             .collect();
-        let _ = writeln!(
-            s,
-            "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            e.event_id,
-            l.status.as_str(),
+        s.row([
+            e.event_id.to_string(),
+            l.status.as_str().to_string(),
             mm(p.map(|p| p.x)),
             mm(p.map(|p| p.y)),
             mm(p.map(|p| p.z)),
             sci(l.origin_time_s),
             sci(l.rms_s),
-            l.n_hits,
+            l.n_hits.to_string(),
             mm(ax.map(|a| a[0])),
             mm(ax.map(|a| a[1])),
             mm(ax.map(|a| a[2])),
@@ -94,7 +93,7 @@ fn located_csv(events: &[LocatedEvent]) -> String {
                 .map(|v| format!("{v:.2}"))
                 .unwrap_or_default(),
             l.reason(),
-            l.n_picks,
+            l.n_picks.to_string(),
             rejected.join(";"),
             l.chi2.map(|c| format!("{c:.3}")).unwrap_or_default(),
             mm(a.map(|p| p.x)),
@@ -103,9 +102,9 @@ fn located_csv(events: &[LocatedEvent]) -> String {
             l.vp_vertical_m_s
                 .map(|v| format!("{v:.2}"))
                 .unwrap_or_default(),
-        );
+        ]);
     }
-    s
+    s.finish()
 }
 
 /// Write `hits.csv` ([`hits_csv`]) and `located.csv` (`located_csv`) of a report into `dir`
@@ -131,7 +130,7 @@ pub fn save_resolution_csv(path: &Path, map: &ResolutionMap) -> Result<(), Outpu
 
 /// CSV text of the map: `x_mm,y_mm,z_mm,rms_error_mm,predicted_semi_axis95_mm,n_converged,n_trials`.
 pub fn resolution_csv(map: &ResolutionMap) -> String {
-    let mut s = format!(
+    let comment = format!(
         "# known-source resolution map: vp = {:.1} m/s, pick sigma = {:.3} us; \
          median error = {:.6} mm, p90 = {:.6} mm\n",
         map.vp_m_s,
@@ -139,23 +138,24 @@ pub fn resolution_csv(map: &ResolutionMap) -> String {
         map.median_error_m * 1e3,
         map.p90_error_m * 1e3
     );
-    s.push_str("x_mm,y_mm,z_mm,rms_error_mm,predicted_semi_axis95_mm,n_converged,n_trials\n");
+    let mut s = CsvText::new(
+        &comment,
+        "x_mm,y_mm,z_mm,rms_error_mm,predicted_semi_axis95_mm,n_converged,n_trials",
+    );
     for p in &map.points {
-        let _ = writeln!(
-            s,
-            "{:.3},{:.3},{:.3},{:.6e},{},{},{}",
-            p.position.x * 1e3,
-            p.position.y * 1e3,
-            p.position.z * 1e3,
-            p.rms_error_m * 1e3,
+        s.row([
+            format!("{:.3}", p.position.x * 1e3),
+            format!("{:.3}", p.position.y * 1e3),
+            format!("{:.3}", p.position.z * 1e3),
+            format!("{:.6e}", p.rms_error_m * 1e3),
             p.predicted_semi_axis_m
                 .map(|a| format!("{:.6e}", a * 1e3))
                 .unwrap_or_default(),
-            p.n_converged,
-            p.n_trials
-        );
+            p.n_converged.to_string(),
+            p.n_trials.to_string(),
+        ]);
     }
-    s
+    s.finish()
 }
 
 /// Colour for t in \[0, 1\]: dark blue → green → yellow → red.

@@ -1,4 +1,5 @@
-//! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row while a test runs
+//! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row (by `csv::Writer`)
+//! while a test runs
 //! and flushed at least every [`FLUSH_EVERY_S`] seconds, so that a run killed outright (SIGKILL,
 //! the out-of-memory killer) leaves readable CSV files up to the last flush (flushed to the
 //! operating system, not synced to the disk: a power cut may lose what it had not written). The
@@ -6,12 +7,11 @@
 //! writer replaces both files atomically at the end of the test, when the cracks' AE event ids
 //! (empty while streaming) are known.
 
-use super::files::OutputError;
+use super::files::{csv_io, OutputError};
 use super::results::{crack_row, stress_strain_row, CRACKS_HEADER, STRESS_STRAIN_HEADER};
 use crate::engine::Engine;
 use crate::procedure::triaxial::{CrackRow, Record};
 use std::fs::File;
-use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -20,18 +20,20 @@ pub const FLUSH_EVERY_S: f64 = 2.0;
 
 /// The two streamed files of one test.
 pub struct StreamFiles {
-    stress_strain: (PathBuf, BufWriter<File>),
-    cracks: (PathBuf, BufWriter<File>),
+    stress_strain: (PathBuf, csv::Writer<File>),
+    cracks: (PathBuf, csv::Writer<File>),
     n_cracks: usize,
     last_flush: Instant,
     /// The first write error (the run reports it when the test ends).
     error: Option<OutputError>,
 }
 
-fn open(path: PathBuf, header: &str) -> Result<(PathBuf, BufWriter<File>), OutputError> {
+/// A streamed file: `csv::Writer` (its own buffer) over the file, the header written and flushed.
+fn open(path: PathBuf, header: &str) -> Result<(PathBuf, csv::Writer<File>), OutputError> {
     let f = File::create(&path).map_err(OutputError::io(&path))?;
-    let mut w = BufWriter::new(f);
-    w.write_all(header.as_bytes())
+    let mut w = csv::Writer::from_writer(f);
+    w.write_record(header.split(','))
+        .map_err(csv_io)
         .and_then(|_| w.flush())
         .map_err(OutputError::io(&path))?;
     Ok((path, w))
@@ -60,7 +62,7 @@ impl StreamFiles {
         let mut f = StreamFiles::create(dir)?;
         records
             .iter()
-            .for_each(|r| f.write(0, &stress_strain_row(r)));
+            .for_each(|r| f.write(0, stress_strain_row(r)));
         cracks.iter().for_each(|c| f.push_crack(c));
         f.flush_now()?;
         Ok(f)
@@ -76,7 +78,7 @@ impl StreamFiles {
         }
     }
 
-    fn write(&mut self, which: usize, line: &str) {
+    fn write<const N: usize>(&mut self, which: usize, row: [String; N]) {
         if self.error.is_some() {
             return;
         }
@@ -85,15 +87,15 @@ impl StreamFiles {
         } else {
             (&self.cracks.0, &mut self.cracks.1)
         };
-        if let Err(e) = w.write_all(line.as_bytes()) {
-            self.error = Some(OutputError::io(path)(e));
+        if let Err(e) = w.write_record(&row) {
+            self.error = Some(OutputError::io(path)(csv_io(e)));
         }
     }
 
     /// One crack row (its id the next one).
     fn push_crack(&mut self, c: &CrackRow) {
         let row = crack_row(self.n_cracks, c, None);
-        self.write(1, &row);
+        self.write(1, row);
         self.n_cracks += 1;
     }
 
@@ -114,7 +116,7 @@ impl StreamFiles {
     /// One record of the loading stage; flushes both files when the last flush is older than
     /// [`FLUSH_EVERY_S`].
     pub fn on_record(&mut self, r: &Record) {
-        self.write(0, &stress_strain_row(r));
+        self.write(0, stress_strain_row(r));
         if self.last_flush.elapsed().as_secs_f64() >= FLUSH_EVERY_S {
             self.flush();
         }
