@@ -74,9 +74,10 @@ pub(crate) fn draw_atomic(
 }
 
 /// A CSV file's text written by `csv::Writer` from fields the caller formats: the number formats
-/// are each file's own (`{:.6}`, `{:e}`, ...), so the files stay as they were; the crate adds the
-/// quoting a field needs (a sensor id or a reason holding a comma, a quote or a line break), which
-/// no number does. Rows end in `\n`.
+/// are each file's own (`{:.6}`, `{:e}`, ...), so the files stay as they were. The crate would
+/// quote a field holding a comma, a quote or a line break; none written today can (numbers, fixed
+/// words, and sensor ids, which the array file refuses with any of `,;:"` or a line break). Rows
+/// end in `\n`.
 pub(crate) struct CsvText(csv::Writer<Vec<u8>>);
 
 impl CsvText {
@@ -110,11 +111,21 @@ impl CsvText {
     }
 }
 
-/// A `csv::Error` of a file writer as the I/O error it carries (its message is then the
-/// operating system's, as for the other files), or the crate's own message.
-pub(crate) fn csv_io(e: csv::Error) -> std::io::Error {
-    match e.into_kind() {
-        csv::ErrorKind::Io(e) => e,
-        other => std::io::Error::other(format!("{other:?}")),
-    }
+/// One CSV row (with its `\n`) as bytes, written by `csv::Writer` from the caller's fields, for a
+/// file written row by row. A streamed file writes each row whole (`write_all` of these bytes into
+/// its `BufWriter`, which never splits a write smaller than its buffer), so a run killed between
+/// two flushes leaves whole rows; `csv::Writer` over the file would fill its buffer byte by byte
+/// and flush half a row.
+pub(crate) fn csv_line<I, T>(fields: I) -> Vec<u8>
+where
+    I: IntoIterator<Item = T>,
+    T: AsRef<[u8]>,
+{
+    let mut w = csv::WriterBuilder::new()
+        .buffer_capacity(256)
+        .from_writer(Vec::with_capacity(256));
+    w.write_record(fields)
+        .expect("a CSV row written into memory");
+    w.into_inner()
+        .unwrap_or_else(|_| unreachable!("flushing into memory cannot fail"))
 }

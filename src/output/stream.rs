@@ -1,5 +1,5 @@
-//! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row (by `csv::Writer`)
-//! while a test runs
+//! Streamed run files: `stress_strain.csv` and `cracks.csv` written row by row while a test runs
+//! (each row made by `csv::Writer` and written whole)
 //! and flushed at least every [`FLUSH_EVERY_S`] seconds, so that a run killed outright (SIGKILL,
 //! the out-of-memory killer) leaves readable CSV files up to the last flush (flushed to the
 //! operating system, not synced to the disk: a power cut may lose what it had not written). The
@@ -7,11 +7,12 @@
 //! writer replaces both files atomically at the end of the test, when the cracks' AE event ids
 //! (empty while streaming) are known.
 
-use super::files::{csv_io, OutputError};
+use super::files::{csv_line, OutputError};
 use super::results::{crack_row, stress_strain_row, CRACKS_HEADER, STRESS_STRAIN_HEADER};
 use crate::engine::Engine;
 use crate::procedure::triaxial::{CrackRow, Record};
 use std::fs::File;
+use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -20,20 +21,19 @@ pub const FLUSH_EVERY_S: f64 = 2.0;
 
 /// The two streamed files of one test.
 pub struct StreamFiles {
-    stress_strain: (PathBuf, csv::Writer<File>),
-    cracks: (PathBuf, csv::Writer<File>),
+    stress_strain: (PathBuf, BufWriter<File>),
+    cracks: (PathBuf, BufWriter<File>),
     n_cracks: usize,
     last_flush: Instant,
     /// The first write error (the run reports it when the test ends).
     error: Option<OutputError>,
 }
 
-/// A streamed file: `csv::Writer` (its own buffer) over the file, the header written and flushed.
-fn open(path: PathBuf, header: &str) -> Result<(PathBuf, csv::Writer<File>), OutputError> {
+/// A streamed file, its header written and flushed. Rows go in whole (`files::csv_line`).
+fn open(path: PathBuf, header: &str) -> Result<(PathBuf, BufWriter<File>), OutputError> {
     let f = File::create(&path).map_err(OutputError::io(&path))?;
-    let mut w = csv::Writer::from_writer(f);
-    w.write_record(header.split(','))
-        .map_err(csv_io)
+    let mut w = BufWriter::new(f);
+    w.write_all(&csv_line(header.split(',')))
         .and_then(|_| w.flush())
         .map_err(OutputError::io(&path))?;
     Ok((path, w))
@@ -87,8 +87,8 @@ impl StreamFiles {
         } else {
             (&self.cracks.0, &mut self.cracks.1)
         };
-        if let Err(e) = w.write_record(&row) {
-            self.error = Some(OutputError::io(path)(csv_io(e)));
+        if let Err(e) = w.write_all(&csv_line(&row)) {
+            self.error = Some(OutputError::io(path)(e));
         }
     }
 
