@@ -7,12 +7,10 @@ use thiserror::Error;
 /// Errors of the output layer. Messages name the file.
 #[derive(Debug, Error)]
 pub enum OutputError {
-    #[error("cannot write {path}: {source}")]
-    Io {
-        path: String,
-        #[source]
-        source: std::io::Error,
-    },
+    /// The cause is in the message and not a `source()`: a chain printer (`{:#}` of anyhow, as
+    /// the CLI prints errors) would print it twice.
+    #[error("cannot write {path}: {cause}")]
+    Io { path: String, cause: std::io::Error },
     #[error("cannot draw plot {path}: {message}")]
     Plot { path: String, message: String },
     /// The data to plot was rejected (e.g. a bad histogram bin width).
@@ -32,9 +30,9 @@ pub enum OutputError {
 
 impl OutputError {
     pub fn io(path: &Path) -> impl FnOnce(std::io::Error) -> OutputError + '_ {
-        move |source| OutputError::Io {
+        move |cause| OutputError::Io {
             path: path.display().to_string(),
-            source,
+            cause,
         }
     }
 }
