@@ -103,16 +103,16 @@ fn the_guard_measures_against_the_energy_that_passed_through() {
         ..Energy::default()
     };
     // the first watch sets the reference: no drift
-    assert_eq!(g.watch(&e), (0.0, 2.0, 0.0));
+    assert_eq!(g.watch(&e, 0.0), (0.0, 2.0, 0.0));
     // 10 J of work, 9 J of it in the books: 1 J drift of 10 J passed through
     e.work_external = 10.0;
     e.strain_bonds = 5.0;
     e.dissipated_damping = 4.0;
-    let (drift, scale, rel) = g.watch(&e);
+    let (drift, scale, rel) = g.watch(&e, 0.0);
     assert_eq!((drift, scale), (1.0, 11.0_f64.max(10.0)));
     assert!((rel - 1.0 / 11.0).abs() < 1e-15);
     assert_eq!(g.drift_max, rel);
     // an empty system: 1 nJ floor
     let mut g = EnergyGuard::default();
-    assert_eq!(g.watch(&Energy::default()).1, 1e-9);
+    assert_eq!(g.watch(&Energy::default(), 0.0).1, 1e-9);
 }

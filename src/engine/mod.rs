@@ -94,6 +94,11 @@ pub struct EngineConfig {
     /// from its value after the first step by more than this fraction of the energy that has
     /// passed through the system ([`EnergyGuard`]). None: no check.
     pub energy_guard: Option<f64>,
+    /// The guard's smallest energy scale [J] ([`EnergyGuard`]): a drift is measured against at
+    /// least this, so that the transient of the first steps (a pressure applied at once, whose
+    /// work the books' mid-step velocities under-count) is judged against the energy the test
+    /// will put in, not the little passed through so far. The triaxial test sets σ3²·V/E_c.
+    pub energy_guard_floor: f64,
     /// Worker threads; None = rayon's default (the number of cores).
     pub threads: Option<usize>,
 }
@@ -107,6 +112,7 @@ impl EngineConfig {
             skin: 1e-4,
             track_energy: true,
             energy_guard: None,
+            energy_guard_floor: 1e-9,
             threads: None,
         }
     }
@@ -145,8 +151,8 @@ impl Energy {
 /// The energy balance's watch ([`EngineConfig::energy_guard`]): the balance after the first
 /// step is the reference (the pack's contacts hold strain energy no work put there); the drift
 /// is measured against the energy that has passed through the system, the larger of |work| and
-/// kinetic + strain + dissipated + released (at least 1 nJ, so that float noise in an empty
-/// system is not a drift).
+/// kinetic + strain + dissipated + released, and of a floor ([`EngineConfig::energy_guard_floor`];
+/// at least 1 nJ, so that float noise in an empty system is not a drift).
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct EnergyGuard {
     pub reference: Option<f64>,
@@ -155,8 +161,9 @@ pub struct EnergyGuard {
 }
 
 impl EnergyGuard {
-    /// Watch the books after a step: the drift now, relative ([`EnergyGuard`]).
-    pub fn watch(&mut self, e: &Energy) -> (f64, f64, f64) {
+    /// Watch the books after a step: (drift [J], scale [J], drift / scale); the scale at least
+    /// `floor` [J] ([`EnergyGuard`]).
+    pub fn watch(&mut self, e: &Energy, floor: f64) -> (f64, f64, f64) {
         let b = e.balance();
         let r = *self.reference.get_or_insert(b);
         let held = e.kinetic
@@ -165,7 +172,7 @@ impl EnergyGuard {
             + e.dissipated_damping
             + e.dissipated_friction
             + e.released_breakage;
-        let scale = e.work_external.abs().max(held).max(1e-9);
+        let scale = e.work_external.abs().max(held).max(floor).max(1e-9);
         let drift = (b - r).abs();
         let rel = drift / scale;
         self.drift_max = self.drift_max.max(rel);
@@ -1080,7 +1087,8 @@ impl Engine {
         let (true, Some(limit)) = (self.config.track_energy, self.config.energy_guard) else {
             return Ok(());
         };
-        let (drift, scale, rel) = self.energy_guard.watch(&self.energy);
+        let floor = self.config.energy_guard_floor;
+        let (drift, scale, rel) = self.energy_guard.watch(&self.energy, floor);
         if rel > limit {
             return Err(EngineError::EnergyBalance {
                 step: self.steps,
