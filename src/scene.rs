@@ -311,6 +311,8 @@ pub struct OutputSection {
     pub mcap: bool,
     pub mcap_all_particles: bool,
     pub mcap_color: String,
+    pub vtk: bool,
+    pub vtk_every: u64,
 }
 impl Default for OutputSection {
     fn default() -> Self {
@@ -320,6 +322,8 @@ impl Default for OutputSection {
             mcap: false,
             mcap_all_particles: false,
             mcap_color: "displacement".into(),
+            vtk: false,
+            vtk_every: VtkSettings::DEFAULT_EVERY,
         }
     }
 }
@@ -410,6 +414,23 @@ pub struct OutputSettings {
     pub plots: bool,
     /// None: no MCAP file (and no MCAP state is kept).
     pub mcap: Option<McapSettings>,
+    /// None: no ParaView files (left out of the scene's hash then, so that the hash of a scene
+    /// without them is what it was before they existed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vtk: Option<VtkSettings>,
+}
+
+/// The ParaView files (`[output] vtk`, `--vtk`): a frame every `every` records of the loading
+/// stage (and one at its last record).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct VtkSettings {
+    pub every: u64,
+}
+
+impl VtkSettings {
+    /// Every 5th record: at the default record interval (50 steps) about 100 frames for the
+    /// main job (495 records).
+    pub const DEFAULT_EVERY: u64 = 5;
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -991,6 +1012,14 @@ fn output_settings(o: &OutputSection, path: &str) -> Result<OutputSettings, Scen
             "must be at least 1",
         ));
     }
+    if o.vtk_every == 0 {
+        return Err(invalid(
+            path,
+            "output.vtk_every",
+            0,
+            "must be at least 1 (a ParaView frame every N records)",
+        ));
+    }
     let color: McapColor = o.mcap_color.parse().map_err(|why: String| {
         invalid(
             path,
@@ -1006,6 +1035,7 @@ fn output_settings(o: &OutputSection, path: &str) -> Result<OutputSettings, Scen
             all_particles: o.mcap_all_particles,
             color,
         }),
+        vtk: o.vtk.then_some(VtkSettings { every: o.vtk_every }),
     })
 }
 

@@ -103,6 +103,7 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
     let mut base = base.clone();
     base.confining = vec![s3];
     base.output.mcap = None;
+    base.output.vtk = None;
     let coarse = if quick { 2.0 } else { 1.0 };
     let at = |s: Scene| s.with_resolution(coarse);
     // with_resolution scales the scene's own R_min (at scale 1)

@@ -106,6 +106,11 @@ impl AeMonitor {
         &self.closed
     }
 
+    /// The event of each crack so far, by crack id (a crack's event is known when it forms).
+    pub fn crack_events(&self) -> &[u64] {
+        &self.crack_event
+    }
+
     /// Call after every engine step.
     ///
     /// * `probe`: the engine after the step (`time()` is the end of the step; `interactions_prev`

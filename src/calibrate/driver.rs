@@ -144,6 +144,7 @@ pub fn evaluate(
     scene.ae = None;
     scene.sensors = None;
     scene.output.mcap = None;
+    scene.output.vtk = None;
     scene.output.plots = false;
     let parallel = parallel.clamp(1, pressures.len().max(1));
     let opts = RunOptions {

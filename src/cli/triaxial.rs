@@ -2,7 +2,7 @@
 
 use anyhow::{bail, Context};
 use demae::run::{run_triaxial, RunEvent, RunOptions};
-use demae::scene::{McapColor, McapSettings, Scene};
+use demae::scene::{McapColor, McapSettings, Scene, VtkSettings};
 use demae::units::Stress;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::PathBuf;
@@ -71,6 +71,14 @@ pub struct TriaxialArgs {
     /// sphere's bonds still intact). Default: the scene's.
     #[arg(long, value_parser = ["displacement", "bonded"])]
     pub mcap_color: Option<String>,
+    /// Also write ParaView files in vtk/ (particles, cracks and membrane as .vtu frames; open
+    /// vtk/run.pvd).
+    #[arg(long)]
+    pub vtk: bool,
+    /// With --vtk (implies it): a ParaView frame every N records of the loading stage (and one
+    /// at its last). Default: the scene's (5).
+    #[arg(long, value_name = "N")]
+    pub vtk_every: Option<u64>,
 }
 
 /// The scene with the flags applied.
@@ -121,6 +129,17 @@ fn scene_for(a: &TriaxialArgs) -> anyhow::Result<Scene> {
         m.all_particles |= a.mcap_all_particles;
         if let Some(c) = color {
             m.color = c;
+        }
+    }
+    if a.vtk_every == Some(0) {
+        bail!("--vtk-every = 0: must be at least 1 (a ParaView frame every N records)");
+    }
+    if a.vtk || a.vtk_every.is_some() {
+        let v = scene.output.vtk.get_or_insert(VtkSettings {
+            every: VtkSettings::DEFAULT_EVERY,
+        });
+        if let Some(n) = a.vtk_every {
+            v.every = n;
         }
     }
     Ok(scene)
@@ -283,8 +302,8 @@ fn graceful_stop() -> anyhow::Result<Arc<std::sync::atomic::AtomicUsize>> {
 }
 
 /// Whether a file or folder name in a run folder is one a run writes: the outputs of a test
-/// (CSV, JSON, PNG, MCAP, checkpoint), of a multi-pressure run (table, report), and the
-/// `cp<σ3>` folders of its tests.
+/// (CSV, JSON, PNG, MCAP, checkpoint, the ParaView folder `vtk`), of a multi-pressure run
+/// (table, report), and the `cp<σ3>` folders of its tests.
 fn is_output(n: &str) -> bool {
     const FILES: [&str; 12] = [
         "summary.json",
@@ -308,6 +327,7 @@ fn is_output(n: &str) -> bool {
     FILES.contains(&n)
         || n == "run.mcap"
         || n == "run.mcap.partial"
+        || n == demae::output::vtk::FOLDER
         || plot
         || n.strip_prefix("cp")
             .is_some_and(|p| p.parse::<f64>().is_ok())

@@ -23,6 +23,9 @@ pub enum OutputError {
     Mcap { path: String, message: String },
     #[error(transparent)]
     McapLog(#[from] crate::output::McapError),
+    /// A ParaView file could not be encoded (`path` names it).
+    #[error("cannot write {path}: {message}")]
+    Vtk { path: String, message: String },
     #[error("cannot encode {what}: {message}")]
     Encode { what: &'static str, message: String },
     /// A file or folder a report reads is missing or malformed (`path` names it).

@@ -241,7 +241,7 @@ impl McapObserver {
 }
 
 /// Fraction of each sphere's bonds still intact (0 for a sphere that never had one).
-fn bonded_fraction(e: &Engine) -> Vec<f64> {
+pub(crate) fn bonded_fraction(e: &Engine) -> Vec<f64> {
     let n = e.particles.len();
     let mut total = vec![0u32; n];
     let mut intact = vec![0u32; n];

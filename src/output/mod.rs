@@ -12,9 +12,11 @@
 //!   `summary.json`, the plots and the four-pressure table; [`mcap_observer`]: the MCAP writer as
 //!   an observer of the test; [`stream`]: `stress_strain.csv` and `cracks.csv` streamed while
 //!   the test runs (flushed every 2 s), replaced by the final files when it ends.
+//! * [`vtk`]: the ParaView files (`--vtk`): particles, cracks and membrane as `.vtu` frames
+//!   with `.pvd` collections, written by an observer of the test.
 //!
 //! This layer takes plain data (catalogues, slices of positions, radii, glyph structs) and knows
-//! nothing of the engine except in [`mcap_observer`] and [`stream`], which read it; `ae` and `sensors` write no
+//! nothing of the engine except in [`mcap_observer`], [`stream`] and [`vtk`], which read it; `ae` and `sensors` write no
 //! files. Output reads every layer; only the run layer and the CLI import it.
 
 pub mod ae_files;
@@ -25,6 +27,7 @@ pub mod mcap;
 pub mod sensor_files;
 pub mod stream;
 pub mod tradeoff_plot;
+pub mod vtk;
 
 pub use self::files::OutputError;
 pub use self::foxglove::LogLevel;
@@ -38,6 +41,7 @@ pub mod results;
 pub mod run_files;
 
 pub use mcap_observer::{McapFile, McapObserver};
+pub use vtk::{VtkFiles, VtkObserver};
 
 /// Register the embedded DejaVu Sans as plotters' "sans-serif" (ab_glyph does no system font
 /// lookup); every plot calls this first.

@@ -222,6 +222,15 @@ pub fn summary_json(
             "time_mapping": "log time = simulated time × 1000 (1 ms simulated = 1 s on the timeline)",
         });
     }
+    if let Some(v) = &t.vtk {
+        summary["vtk"] = json!({
+            "folder": v.dir.display().to_string(),
+            "collection": super::vtk::COLLECTION,
+            "frames": v.frames,
+            "bytes": v.bytes,
+            "write_time_fraction": v.wall_time_s / s.wall_time_s.max(1e-9),
+        });
+    }
     Ok(summary)
 }
 

@@ -25,7 +25,7 @@ pub mod sensors;
 use crate::ae::{stats, AeCatalogue, AeConfig, AeError, AeMonitor, ShearWaveSpeed};
 use crate::engine::membrane::{Membrane, MembraneSpec};
 use crate::engine::{Bond, EngineError, Particles};
-use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph};
+use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph, VtkFiles, VtkObserver};
 use crate::procedure::triaxial::TestOutput;
 use crate::procedure::triaxial::TestSummary;
 use crate::scene::Scene;
@@ -143,6 +143,10 @@ pub enum RunError {
         "the scene asks for an MCAP file ([output] mcap = true) but the run has no output folder"
     )]
     McapWithoutFolder,
+    #[error(
+        "the scene asks for ParaView files ([output] vtk = true) but the run has no output folder"
+    )]
+    VtkWithoutFolder,
     #[error("the test at σ3 = {sigma3_mpa} MPa went wrong: {reason}{}", match dir { Some(d) => format!(" (its records are kept in {} with failed.json; no summary.json)", d.display()), None => String::new() })]
     TestFailed {
         sigma3_mpa: f64,
@@ -185,6 +189,8 @@ pub struct TestResults {
     pub ae: Option<AeResults>,
     pub sensors: Option<sensors::SensorResults>,
     pub mcap: Option<McapFile>,
+    /// The ParaView files (`[output] vtk`).
+    pub vtk: Option<VtkFiles>,
 }
 
 pub struct AeResults {
@@ -205,6 +211,9 @@ pub struct RunResults {
 pub fn run_triaxial(scene: &Scene, opts: &RunOptions) -> Result<RunResults, RunError> {
     if scene.output.mcap.is_some() && opts.out.is_none() {
         return Err(RunError::McapWithoutFolder);
+    }
+    if scene.output.vtk.is_some() && opts.out.is_none() {
+        return Err(RunError::VtkWithoutFolder);
     }
     let specimen = build_specimen(scene, opts)?;
     emit(opts, &RunEvent::Specimen(&specimen));
@@ -456,11 +465,12 @@ pub fn run_test(
     let hash = scene_hash(scene)?;
     // the MCAP writer's state is not in a checkpoint: a test that writes one runs again from
     // its start, so that its file is whole
-    let resumed = match (dir, opts.resume, &scene.output.mcap) {
+    let mut resumed = match (dir, opts.resume, &scene.output.mcap) {
         (Some(d), true, None) => checkpoint::read(d, &hash, s3.pa())?,
         _ => None,
     };
-    let ae = ae_observer(scene, bulk_density, resumed.as_ref())?;
+    let mut ae = ae_observer(scene, bulk_density, resumed.as_ref())?;
+    let vtk = vtk_observer(scene, specimen, s3, dir, &mut resumed, &mut ae)?;
     // the array is read once, before the test, so that a bad file fails before the long run
     let array = match &scene.sensors {
         Some(s) => Some(sensors::load_array(scene, &s.array)?),
@@ -489,6 +499,7 @@ pub fn run_test(
     let mut obs = RunObservers {
         ae,
         mcap,
+        vtk,
         stop: opts.stop.clone(),
         stream,
         checkpoints,
@@ -545,6 +556,7 @@ pub fn run_test(
     let RunObservers {
         ae,
         mut mcap,
+        vtk,
         stream,
         checkpoints,
         ..
@@ -555,6 +567,11 @@ pub fn run_test(
     if let Some(st) = stream {
         st.finish()?;
     }
+    // its last frame; a frame that could not be written stopped the test, and is the error here
+    let vtk = match vtk {
+        Some(v) => Some(v.finish()?),
+        None => None,
+    };
     let s = &out.summary;
     let ae = ae.map(|a| ae_results(a, &out));
     let sensors = match (&scene.sensors, &array, &ae) {
@@ -583,7 +600,40 @@ pub fn run_test(
         ae,
         sensors,
         mcap,
+        vtk,
     })
+}
+
+/// The ParaView writer the scene asks for (its files in `dir/vtk`). A test resumed from a
+/// checkpoint goes on with the frames it had written; if one of them is missing, the test runs
+/// from its start instead (`resumed` emptied, the AE model afresh), so that its frames are whole.
+fn vtk_observer(
+    scene: &Scene,
+    specimen: &Specimen,
+    s3: Stress,
+    dir: Option<&Path>,
+    resumed: &mut Option<checkpoint::Body>,
+    ae: &mut Option<AeObserver>,
+) -> Result<Option<VtkObserver>, RunError> {
+    let (settings, d) = match (&scene.output.vtk, dir) {
+        (Some(v), Some(d)) => (v, d),
+        (Some(_), None) => return Err(RunError::VtkWithoutFolder),
+        (None, _) => return Ok(None),
+    };
+    let confined = !s3.is_zero();
+    let initial = &specimen.particles.pos;
+    if let Some(b) = resumed.as_ref() {
+        let events = ae.as_ref().map_or(&[][..], |a| a.monitor.crack_events());
+        let (records, cracks) = (b.test.records(), b.test.crack_rows());
+        if let Some(o) =
+            VtkObserver::resume(d, settings, initial, confined, records, cracks, events)?
+        {
+            return Ok(Some(o));
+        }
+        *resumed = None;
+        *ae = ae_observer(scene, specimen.pack.bulk_density_kg_m3, None)?;
+    }
+    Ok(Some(VtkObserver::create(d, settings, initial, confined)?))
 }
 
 /// The MCAP writer the scene asks for (its file in `dir`).

@@ -4,7 +4,7 @@ use crate::ae::AeMonitor;
 use crate::engine::membrane::Membrane;
 use crate::engine::Engine;
 use crate::output::stream::StreamFiles;
-use crate::output::McapObserver;
+use crate::output::{McapObserver, VtkObserver};
 use crate::procedure::triaxial::{Observer, Record, TestState};
 use crate::run::{checkpoint, EventSink, RunError, RunEvent};
 use std::path::PathBuf;
@@ -34,10 +34,13 @@ impl Observer for AeObserver {
 }
 
 /// The observers of one test, in the order they see each step: the AE model, then the MCAP
-/// writer (which draws the events the AE model has closed).
+/// writer (which draws the events the AE model has closed), then the ParaView writer (which
+/// writes each crack's AE event).
 pub struct RunObservers {
     pub ae: Option<AeObserver>,
     pub mcap: Option<McapObserver>,
+    /// The ParaView files; a failure to write one stops the test (the run reports it).
+    pub vtk: Option<VtkObserver>,
     /// Set (to the signal's number) to stop the test at the next step.
     pub stop: Option<std::sync::Arc<std::sync::atomic::AtomicUsize>>,
     /// The streamed CSV files (a run with an output folder).
@@ -70,6 +73,9 @@ impl Observer for RunObservers {
         if let Some(s) = self.stream.as_mut() {
             s.on_step(e, strain);
         }
+        if let Some(v) = self.vtk.as_mut() {
+            v.on_step(e, strain);
+        }
     }
     fn on_record(&mut self, e: &Engine, membrane: Option<&Membrane>, r: &Record) {
         if let Some(s) = self.stream.as_mut() {
@@ -82,9 +88,17 @@ impl Observer for RunObservers {
                 .map_or(&[][..], |a| a.monitor.closed_events());
             m.on_record(e, membrane, r, closed);
         }
+        if let Some(v) = self.vtk.as_mut() {
+            let events = self
+                .ae
+                .as_ref()
+                .map_or(&[][..], |a| a.monitor.crack_events());
+            v.on_record(e, membrane, r, events);
+        }
     }
     fn stop_requested(&self) -> bool {
         self.checkpoints.as_ref().is_some_and(|c| c.error.is_some())
+            || self.vtk.as_ref().is_some_and(|v| v.failed())
             || self
                 .stop
                 .as_ref()
