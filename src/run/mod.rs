@@ -568,10 +568,7 @@ pub fn run_test(
         st.finish()?;
     }
     // its last frame; a frame that could not be written stopped the test, and is the error here
-    let vtk = match vtk {
-        Some(v) => Some(v.finish()?),
-        None => None,
-    };
+    let vtk = vtk.map(VtkObserver::finish).transpose()?;
     let s = &out.summary;
     let ae = ae.map(|a| ae_results(a, &out));
     let sensors = match (&scene.sensors, &array, &ae) {
