@@ -112,7 +112,7 @@ fn expected_times(r: &RunResults) -> Vec<f64> {
         .step_by(EVERY as usize)
         .map(|r| r.time_s)
         .collect();
-    if (records.len() - 1) % EVERY as usize != 0 {
+    if !(records.len() - 1).is_multiple_of(EVERY as usize) {
         t.push(records.last().unwrap().time_s);
     }
     t
