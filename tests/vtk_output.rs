@@ -261,6 +261,35 @@ fn a_run_writes_frames_that_read_back_as_the_run() {
 }
 
 #[test]
+fn an_unconfined_test_has_no_membrane_files() {
+    let out = fresh("unconfined");
+    // a confined test's files first: the unconfined one replaces them all
+    run_triaxial(&small_scene(), &options(&out)).unwrap();
+    let mut scene = small_scene();
+    scene.confining = vec![Stress::from_mpa(0.0)];
+    let r = run_triaxial(&scene, &options(&out)).unwrap();
+    let dir = out.join(FOLDER);
+    let frames = expected_times(&r).len();
+    let all = collection(&dir.join(COLLECTION));
+    assert_eq!(all.len(), 2 * frames);
+    assert!(all.iter().all(|e| e.1 < 2));
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .collect();
+    names.sort();
+    let mut want: Vec<String> = (0..frames)
+        .flat_map(|i| [frame_file("particles", i), frame_file("cracks", i)])
+        .chain(["cracks.pvd", "particles.pvd", COLLECTION].map(String::from))
+        .collect();
+    want.sort();
+    assert_eq!(names, want);
+    let last = piece(&dir.join(frame_file("particles", frames - 1)));
+    assert_eq!(last.num_points(), r.specimen.particles.len());
+}
+
+#[test]
 fn a_stopped_test_resumes_to_the_same_files() {
     let reference = fresh("reference");
     run_triaxial(&small_scene(), &options(&reference)).unwrap();

@@ -76,7 +76,7 @@ pub struct TriaxialArgs {
     #[arg(long)]
     pub vtk: bool,
     /// With --vtk (implies it): a ParaView frame every N records of the loading stage (and one
-    /// at its last). Default: the scene's (5).
+    /// at its last). Default: the scene's `[output] vtk_every` (5 when it has none).
     #[arg(long, value_name = "N")]
     pub vtk_every: Option<u64>,
 }

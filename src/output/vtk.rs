@@ -128,6 +128,11 @@ impl VtkObserver {
         };
         std::fs::create_dir_all(&o.dir).map_err(OutputError::io(&o.dir))?;
         o.remove_frames_from(0)?;
+        // an earlier confined test's membrane collection must not outlive it
+        let membrane = o.dir.join(format!("{}.pvd", PARTS[2]));
+        if membrane.is_file() {
+            std::fs::remove_file(&membrane).map_err(OutputError::io(&membrane))?;
+        }
         o.write_collections()?;
         Ok(o)
     }
