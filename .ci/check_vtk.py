@@ -3,8 +3,11 @@
 (not our code, not vtkio) and the standard library's XML and CSV readers.
 
     check_vtk.py RUN_DIR
+    check_vtk.py --partial RUN_DIR
 
-RUN_DIR is one test's folder (summary.json, cracks.csv, vtk/). Checks:
+RUN_DIR is one test's folder (summary.json, cracks.csv, vtk/). With --partial (a killed run's
+folder: no summary.json), only that the collections name whole frames: every file they name
+opens, every frame has each kind, the same sphere count in every frame. Otherwise it checks:
 
 * vtk/run.pvd and the per-kind particles.pvd, cracks.pvd, membrane.pvd parse; every file they
   name opens with meshio; they name exactly the .vtu files in the folder, three (two without a
@@ -80,7 +83,31 @@ def arrays_ok(name, mesh, part):
         check(a.shape == shape, f"{name}: {key} has shape {a.shape}, expected {shape}")
 
 
+def partial(run):
+    vtk = os.path.join(run, "vtk")
+    entries = collection(os.path.join(vtk, "run.pvd"))
+    per_part = {}
+    for _, p, f in entries:
+        per_part.setdefault(p, []).append(f)
+    counts = {len(v) for v in per_part.values()}
+    check(len(counts) == 1 and len(per_part) >= 2, f"run.pvd: files per part {[(PARTS[p], len(v)) for p, v in per_part.items()]}")
+    n = set()
+    for _, p, f in entries:
+        try:
+            m = meshio.read(os.path.join(vtk, f))
+        except Exception as e:  # noqa: BLE001 (any reader failure is a failure)
+            check(False, f"{f}: meshio cannot read it: {e}")
+            continue
+        if PARTS[p] == "particles":
+            n.add(len(m.points))
+    check(len(n) == 1, f"sphere counts {sorted(n)} across the frames")
+    if not failures:
+        print(f"check_vtk: {len(entries)} files named in run.pvd, all whole ({counts.pop()} frames of {len(n) and n.pop()} spheres)")
+
+
 def main():
+    if len(sys.argv) == 3 and sys.argv[1] == "--partial":
+        return partial(sys.argv[2])
     if len(sys.argv) != 2:
         sys.exit(__doc__)
     run = sys.argv[1]
