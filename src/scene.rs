@@ -368,8 +368,8 @@ pub struct ServoSettings {
     /// pressure ramp) fails.
     pub max_consolidation_steps: u64,
     /// The confining pressure and the platens' target rise from 0 to σ3 at this rate [Pa/s]
-    /// (a ramp, not a shock: a step of pressure sends a stress wave through the specimen whose
-    /// overshoot breaks bonds; at 30 MPa applied at once the specimen flies apart).
+    /// (a ramp, not a shock: a step of pressure sends a stress wave through the specimen);
+    /// infinite (the scene's `pressure_ramp_mpa_per_ms = 0`): σ3 at once from the first step.
     pub pressure_ramp_rate: f64,
     /// The post-peak stop rule applies once q has passed this.
     pub peak_min: Stress,
@@ -940,8 +940,11 @@ fn servo_settings(
         volume_window_steps: count("servo.volume_window_steps", s.volume_window_steps)?,
         hold_steps: count("servo.hold_steps", s.hold_steps)?,
         max_consolidation_steps: count("servo.max_consolidation_steps", s.max_consolidation_steps)?,
-        pressure_ramp_rate: posv("servo.pressure_ramp_mpa_per_ms", s.pressure_ramp_mpa_per_ms)?
-            * 1e9,
+        pressure_ramp_rate: if s.pressure_ramp_mpa_per_ms == 0.0 {
+            f64::INFINITY
+        } else {
+            posv("servo.pressure_ramp_mpa_per_ms", s.pressure_ramp_mpa_per_ms)? * 1e9
+        },
         peak_min: Stress::from_mpa(posv("servo.peak_min_mpa", s.peak_min_mpa)?),
         post_peak_records: count("servo.post_peak_records", s.post_peak_records as u64)? as usize,
         loading_step_margin: s.loading_step_margin,
