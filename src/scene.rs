@@ -816,17 +816,7 @@ impl Scene {
                 "cell.membrane_contact_modulus_gpa",
                 f.cell.membrane_contact_modulus_gpa,
             )? * 1e9,
-            membrane_facet: match f.cell.membrane_facet_mm {
-                None => None,
-                Some(v) if v > 0.0 && v <= d / 2.0 => Some(v * 1e-3),
-                Some(v) => {
-                    return Err(bad(
-                        "cell.membrane_facet_mm",
-                        v,
-                        "must be positive and at most the specimen's radius",
-                    ))
-                }
-            },
+            membrane_facet: membrane_facet(f.cell.membrane_facet_mm, d, path)?,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,
@@ -949,6 +939,21 @@ fn servo_settings(
         post_peak_records: count("servo.post_peak_records", s.post_peak_records as u64)? as usize,
         loading_step_margin: s.loading_step_margin,
     })
+}
+
+/// `[cell] membrane_facet_mm` [mm] → [m]: positive, at most the specimen's radius (`d_mm` its
+/// diameter).
+fn membrane_facet(v: Option<f64>, d_mm: f64, path: &str) -> Result<Option<f64>, SceneError> {
+    match v {
+        None => Ok(None),
+        Some(v) if v > 0.0 && v <= d_mm / 2.0 => Ok(Some(v * 1e-3)),
+        Some(v) => Err(invalid(
+            path,
+            "cell.membrane_facet_mm",
+            v,
+            "must be positive and at most the specimen's radius",
+        )),
+    }
 }
 
 fn invalid(path: &str, key: &str, value: impl std::fmt::Display, why: &str) -> SceneError {

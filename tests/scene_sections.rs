@@ -66,6 +66,24 @@ fn bad_section_values_name_the_key_and_the_value() {
     for (from, to, key, value) in [
         ("gain = 0.3", "gain = 2.0", "servo.gain", "2"),
         (
+            "pressure_ramp_mpa_per_ms = 0 ",
+            "pressure_ramp_mpa_per_ms = -5.0 ",
+            "servo.pressure_ramp_mpa_per_ms",
+            "-5",
+        ),
+        (
+            "skin_mm = 0.1 ",
+            "energy_guard_pct = 0.0\nskin_mm = 0.1 ",
+            "engine.energy_guard_pct",
+            "0",
+        ),
+        (
+            "membrane_thickness_mm = 0.5 ",
+            "membrane_facet_mm = 30.0\nmembrane_thickness_mm = 0.5 ",
+            "cell.membrane_facet_mm",
+            "30",
+        ),
+        (
             "hold_steps = 200",
             "hold_steps = 0",
             "servo.hold_steps",
