@@ -1,5 +1,6 @@
 //! The demo run's MCAP file, read back with the `mcap` crate's reader: every channel present,
-//! the message counts as planned, every message JSON with the fields its schema requires.
+//! the message counts as planned, every message decoded (protobuf through the SDK's types, the
+//! state as JSON) with what it should carry.
 //! Leaves a copy at `$CARGO_TARGET_TMPDIR/mcap_demo.mcap` for `.ci/check_mcap.py`.
 
 mod common;
@@ -9,33 +10,14 @@ use demae::output::mcap::{
     TOPIC_EVENTS, TOPIC_LOCATED, TOPIC_LOG, TOPIC_MEMBRANE, TOPIC_PARTICLES, TOPIC_PLATENS,
     TOPIC_SENSORS, TOPIC_STATE, TOPIC_TF,
 };
+use foxglove::messages::{FrameTransform, Log, SceneUpdate};
+use foxglove::Decode;
 use serde_json::Value;
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 fn demo_path() -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("mcap_demo.mcap")
-}
-
-/// The `required` list of a (sub)schema.
-fn required(schema: &Value) -> Vec<String> {
-    schema["required"]
-        .as_array()
-        .map(|a| {
-            a.iter()
-                .filter_map(|v| v.as_str().map(String::from))
-                .collect()
-        })
-        .unwrap_or_default()
-}
-
-fn assert_has(obj: &Value, keys: &[String], what: &str) {
-    for k in keys {
-        assert!(
-            obj.get(k).is_some(),
-            "{what}: missing required field {k}: {obj}"
-        );
-    }
 }
 
 #[test]
@@ -72,12 +54,20 @@ fn demo_file_reads_back_with_every_channel_and_count() {
     .into_iter()
     .collect();
 
-    // Channels and their schemas as declared in the summary.
+    // Channels and their schemas as declared in the summary: the SDK's protobuf schemas, and
+    // our JSON one for the state.
     let mut topics: BTreeMap<String, (String, String)> = BTreeMap::new();
     for ch in s.channels.values() {
         let schema = ch.schema.as_ref().expect("every channel has a schema");
-        assert_eq!(ch.message_encoding, "json");
-        assert_eq!(schema.encoding, "jsonschema");
+        if ch.topic == TOPIC_STATE {
+            assert_eq!(ch.message_encoding, "json");
+            assert_eq!(schema.encoding, "jsonschema");
+            assert_eq!(schema.name, "dem.TestState");
+        } else {
+            assert_eq!(ch.message_encoding, "protobuf", "{}", ch.topic);
+            assert_eq!(schema.encoding, "protobuf", "{}", ch.topic);
+            assert!(!schema.data.is_empty(), "{}: a FileDescriptorSet", ch.topic);
+        }
         topics.insert(ch.topic.clone(), (schema.name.clone(), ch.topic.clone()));
     }
     assert_eq!(
@@ -96,18 +86,6 @@ fn demo_file_reads_back_with_every_channel_and_count() {
         .collect();
     assert_eq!(stat_counts, expected, "statistics record");
 
-    // Every message: JSON, with the required fields.
-    let scene_schema: Value =
-        serde_json::from_str(demae::output::foxglove::SCENE_UPDATE_SCHEMA).unwrap();
-    let entity_schema = &scene_schema["properties"]["entities"]["items"];
-    let entity_req = required(entity_schema);
-    let sphere_req = required(&entity_schema["properties"]["spheres"]["items"]);
-    let cyl_req = required(&entity_schema["properties"]["cylinders"]["items"]);
-    let log_req = required(&serde_json::from_str(demae::output::foxglove::LOG_SCHEMA).unwrap());
-    let tf_req =
-        required(&serde_json::from_str(demae::output::foxglove::FRAME_TRANSFORM_SCHEMA).unwrap());
-    assert_eq!(entity_req.len(), 14);
-
     let mut counts: BTreeMap<String, u64> = BTreeMap::new();
     let mut crack_cylinders = 0u64;
     let mut last_snapshot = 0u64;
@@ -117,8 +95,6 @@ fn demo_file_reads_back_with_every_channel_and_count() {
         let m = m.unwrap();
         let topic = m.channel.topic.clone();
         *counts.entry(topic.clone()).or_default() += 1;
-        let v: Value =
-            serde_json::from_slice(&m.data).unwrap_or_else(|e| panic!("{topic}: not JSON: {e}"));
         assert!(
             m.log_time >= last_log_time || topic == TOPIC_TF,
             "log time goes forward"
@@ -126,24 +102,20 @@ fn demo_file_reads_back_with_every_channel_and_count() {
         last_log_time = last_log_time.max(m.log_time);
         match m.channel.schema.as_ref().unwrap().name.as_str() {
             "foxglove.SceneUpdate" => {
-                assert!(
-                    v["deletions"].is_array() && v["entities"].is_array(),
-                    "{topic}"
-                );
-                for e in v["entities"].as_array().unwrap() {
-                    assert_has(e, &entity_req, &topic);
-                    assert_eq!(e["frame_id"], "specimen");
-                    let ts = e["timestamp"]["sec"].as_u64().unwrap() * 1_000_000_000
-                        + e["timestamp"]["nsec"].as_u64().unwrap();
+                let v = SceneUpdate::decode(&m.data[..])
+                    .unwrap_or_else(|e| panic!("{topic}: not a SceneUpdate: {e}"));
+                assert!(v.deletions.is_empty(), "{topic}");
+                assert_eq!(v.entities.len(), 1, "{topic}");
+                for e in &v.entities {
+                    assert_eq!(e.frame_id, "specimen");
+                    let ts = e.timestamp.expect("entity timestamp").total_nanos();
                     assert_eq!(ts, m.log_time, "{topic}: entity timestamp = log time");
-                    let sim_t: f64 = e["metadata"]
-                        .as_array()
-                        .unwrap()
+                    let sim_t: f64 = e
+                        .metadata
                         .iter()
-                        .find(|kv| kv["key"] == "sim_time_s")
-                        .expect("sim_time_s metadata")["value"]
-                        .as_str()
-                        .unwrap()
+                        .find(|kv| kv.key == "sim_time_s")
+                        .expect("sim_time_s metadata")
+                        .value
                         .parse()
                         .unwrap();
                     // Default mapping: 1 ms simulated = 1 s of log time.
@@ -152,53 +124,57 @@ fn demo_file_reads_back_with_every_channel_and_count() {
                         "{topic}: {sim_t} vs {}",
                         m.log_time
                     );
-                    for sp in e["spheres"].as_array().unwrap() {
-                        assert_has(sp, &sphere_req, "sphere");
+                    for sp in &e.spheres {
+                        assert!(sp.pose.is_some() && sp.size.is_some() && sp.color.is_some());
                     }
-                    for c in e["cylinders"].as_array().unwrap() {
-                        assert_has(c, &cyl_req, "cylinder");
+                    for c in &e.cylinders {
+                        assert!(c.pose.is_some() && c.size.is_some() && c.color.is_some());
                     }
                     if topic == TOPIC_CRACKS {
-                        assert_eq!(e["lifetime"]["sec"], 0);
-                        assert_eq!(e["lifetime"]["nsec"], 0);
-                        crack_cylinders += e["cylinders"].as_array().unwrap().len() as u64;
-                        tensile_red += e["cylinders"]
-                            .as_array()
-                            .unwrap()
+                        let life = e.lifetime.unwrap_or_default();
+                        assert_eq!((life.sec(), life.nsec()), (0, 0), "cracks stay");
+                        crack_cylinders += e.cylinders.len() as u64;
+                        tensile_red += e
+                            .cylinders
                             .iter()
-                            .filter(|c| c["color"]["r"].as_f64().unwrap() > 0.5)
+                            .filter(|c| c.color.unwrap().r > 0.5)
                             .count();
                     }
                     if topic == TOPIC_CRACKS_SNAPSHOT {
-                        last_snapshot = e["cylinders"].as_array().unwrap().len() as u64;
+                        last_snapshot = e.cylinders.len() as u64;
                     }
                     if topic == TOPIC_PARTICLES {
-                        assert_eq!(e["spheres"].as_array().unwrap().len(), 400);
+                        assert_eq!(e.spheres.len(), 400);
                     }
                     if topic == TOPIC_MEMBRANE {
-                        let tri = &e["triangles"][0];
-                        assert_eq!(tri["indices"].as_array().unwrap().len(), 3 * 320);
-                        assert_eq!(tri["points"].as_array().unwrap().len(), 176);
+                        let tri = &e.triangles[0];
+                        assert_eq!(tri.indices.len(), 3 * 320);
+                        assert_eq!(tri.points.len(), 176);
                     }
                     if topic == TOPIC_LOCATED {
-                        assert_eq!(e["lines"][0]["points"].as_array().unwrap().len(), 2);
+                        assert_eq!(e.lines[0].points.len(), 2);
                     }
                     if topic == TOPIC_SENSORS {
-                        assert_eq!(e["cylinders"].as_array().unwrap().len(), 6);
-                        assert_eq!(e["texts"].as_array().unwrap().len(), 6);
+                        assert_eq!(e.cylinders.len(), 6);
+                        assert_eq!(e.texts.len(), 6);
                     }
                 }
             }
             "foxglove.Log" => {
-                assert_has(&v, &log_req, "log");
-                assert!(v["message"].as_str().unwrap().starts_with("[t = "));
+                let v = Log::decode(&m.data[..]).expect("a Log");
+                assert!(v.message.starts_with("[t = "), "{}", v.message);
+                assert_eq!(v.name, "demae");
+                assert!(v.timestamp.is_some());
             }
             "foxglove.FrameTransform" => {
-                assert_has(&v, &tf_req, "tf");
-                assert_eq!(v["parent_frame_id"], "world");
-                assert_eq!(v["child_frame_id"], "specimen");
+                let v = FrameTransform::decode(&m.data[..]).expect("a FrameTransform");
+                assert_eq!(v.parent_frame_id, "world");
+                assert_eq!(v.child_frame_id, "specimen");
+                assert_eq!(v.rotation.unwrap().w, 1.0);
             }
             "dem.TestState" => {
+                let v: Value = serde_json::from_slice(&m.data)
+                    .unwrap_or_else(|e| panic!("{topic}: not JSON: {e}"));
                 for k in [
                     "timestamp",
                     "sim_time_s",

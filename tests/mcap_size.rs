@@ -6,6 +6,7 @@
 use demae::output::mcap::{
     CrackGlyph, EventGlyph, LocatedGlyph, McapLogger, McapOptions, ParticleView, TestState,
 };
+use foxglove::{messages::SceneUpdate, Decode};
 use std::io::Cursor;
 
 const R: f64 = 0.025;
@@ -27,6 +28,7 @@ fn file_bytes(opts: McapOptions, body: impl FnOnce(&mut McapLogger<Cursor<Vec<u8
     let mut log = McapLogger::new(Cursor::new(Vec::new()), opts).unwrap();
     body(&mut log);
     let (_, w) = log.finish_into_inner().unwrap();
+    let w = w.expect("a file writer");
     w.into_inner().len() as f64
 }
 
@@ -84,12 +86,12 @@ fn particle_frame_bytes(view: ParticleView, frames: usize) -> (f64, usize) {
         let mut log = McapLogger::new(Cursor::new(Vec::new()), opts()).unwrap();
         log.log_particles(0.0, &p0, &radii, &[], "none").unwrap();
         let (_, w) = log.finish_into_inner().unwrap();
-        let bytes = w.into_inner();
+        let bytes = w.expect("a file writer").into_inner();
         for m in mcap::MessageStream::new(&bytes).unwrap() {
             let m = m.unwrap();
             if m.channel.topic == "/specimen/particles" {
-                let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-                shown = v["entities"][0]["spheres"].as_array().unwrap().len();
+                let v = <SceneUpdate as Decode>::decode(&m.data[..]).unwrap();
+                shown = v.entities[0].spheres.len();
             }
         }
     }

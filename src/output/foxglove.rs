@@ -1,128 +1,173 @@
-//! Foxglove's well-known message schemas, written as JSON.
+//! Foxglove's well-known message schemas, from the official SDK (the `foxglove` crate).
 //!
-//! The structs below serialise (serde) to exactly the JSON that the official Foxglove JSON
-//! schemas accept. Those schemas come from the npm package `@foxglove/schemas` **2.1.0**
-//! (`require("@foxglove/schemas/jsonschema")`), vendored unchanged in `src/output/schemas/`
-//! and embedded in every file we write, so that any reader can validate the messages.
+//! The scene, transform and log messages are the SDK's typed structs
+//! ([`foxglove::messages`]), encoded as **protobuf**: each channel carries the schema's
+//! `FileDescriptorSet` (schema encoding `protobuf`), so any reader decodes them from the file
+//! alone. Our own `dem.TestState` (the numbers for Foxglove's Plot panel) has no SDK type: it
+//! stays JSON with its JSON schema (`src/output/schemas/dem.TestState.json`) on a raw channel.
 //!
-//! The official schemas mark *every* field of a `SceneEntity` and of each primitive as required,
-//! so unused primitive lists are always written as `[]`: the structs have no optional fields.
-//!
-//! Also here: the quaternions that orient glyphs, the colour maps and number rounding.
+//! Also here: small constructors for the SDK's `Option`-heavy structs, the quaternions that
+//! orient glyphs, the colour maps and number rounding.
 
-use serde::Serialize;
+pub use foxglove::messages::{
+    ArrowPrimitive, Color, CylinderPrimitive, Duration, FrameTransform, KeyValuePair,
+    LinePrimitive, Log, Point3, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
+    TextPrimitive, Timestamp, TriangleListPrimitive, Vector3,
+};
 
-/// Official `foxglove.SceneUpdate` JSON schema (`@foxglove/schemas` 2.1.0).
-pub const SCENE_UPDATE_SCHEMA: &str = include_str!("schemas/foxglove.SceneUpdate.json");
-/// Official `foxglove.FrameTransform` JSON schema (`@foxglove/schemas` 2.1.0).
-pub const FRAME_TRANSFORM_SCHEMA: &str = include_str!("schemas/foxglove.FrameTransform.json");
-/// Official `foxglove.Log` JSON schema (`@foxglove/schemas` 2.1.0).
-pub const LOG_SCHEMA: &str = include_str!("schemas/foxglove.Log.json");
+/// `foxglove.LinePrimitive.Type`.
+pub use foxglove::messages::line_primitive::Type as LineType;
+
 /// Our own `dem.TestState` JSON schema (Draft 2020-12): the numbers for Foxglove's Plot panel.
 pub const TEST_STATE_SCHEMA: &str = include_str!("schemas/dem.TestState.json");
 
-/// `time` in Foxglove messages: seconds and nanoseconds since the log-time origin.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-pub struct Timestamp {
-    pub sec: u64,
-    pub nsec: u32,
+/// A `foxglove.Timestamp` from nanoseconds (seconds saturate at `u32::MAX`, year 2106).
+pub fn timestamp(ns: u64) -> Timestamp {
+    let sec = (ns / 1_000_000_000).min(u32::MAX as u64) as u32;
+    Timestamp::new(sec, (ns % 1_000_000_000) as u32)
 }
 
-impl Timestamp {
-    /// From nanoseconds.
-    pub fn from_ns(ns: u64) -> Self {
-        Timestamp {
-            sec: ns / 1_000_000_000,
-            nsec: (ns % 1_000_000_000) as u32,
-        }
+/// A `foxglove.Duration` from nanoseconds (seconds saturate at `i32::MAX`).
+pub fn duration(ns: u64) -> Duration {
+    let sec = (ns / 1_000_000_000).min(i32::MAX as u64) as i32;
+    Duration::new(sec, (ns % 1_000_000_000) as u32)
+}
+
+/// `foxglove.Vector3`.
+pub fn v3(x: f64, y: f64, z: f64) -> Vector3 {
+    Vector3 { x, y, z }
+}
+
+/// The same value on all three axes (the size of a sphere, for instance).
+pub fn splat(v: f64) -> Vector3 {
+    v3(v, v, v)
+}
+
+/// `foxglove.Point3` of a `Vector3`.
+pub fn point3(v: Vector3) -> Point3 {
+    Point3 {
+        x: v.x,
+        y: v.y,
+        z: v.z,
     }
 }
 
-/// `foxglove.Vector3` (also used for `foxglove.Point3`).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Vector3 {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
+/// The identity rotation.
+pub const IDENTITY: Quaternion = Quaternion {
+    x: 0.0,
+    y: 0.0,
+    z: 0.0,
+    w: 1.0,
+};
+
+/// A pose at `position`, rotated by `orientation`.
+pub fn pose(position: Vector3, orientation: Quaternion) -> Option<Pose> {
+    Some(Pose {
+        position: Some(position),
+        orientation: Some(orientation),
+    })
 }
 
-impl Vector3 {
-    pub fn new(x: f64, y: f64, z: f64) -> Self {
-        Vector3 { x, y, z }
+/// A pose at `position`, not rotated.
+pub fn pose_at(position: Vector3) -> Option<Pose> {
+    pose(position, IDENTITY)
+}
+
+/// The identity pose.
+pub fn pose_identity() -> Option<Pose> {
+    pose_at(splat(0.0))
+}
+
+/// `foxglove.Color`, components in [0, 1].
+pub const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Color {
+    Color { r, g, b, a }
+}
+
+/// The paper's convention for tensile cracks.
+pub const TENSILE: Color = rgba(0.9, 0.1, 0.1, 1.0);
+/// The paper's convention for shear cracks.
+pub const SHEAR: Color = rgba(0.1, 0.25, 0.95, 1.0);
+/// Particles without a field to colour them by, and NaN field values.
+pub const NEUTRAL: Color = rgba(0.6, 0.6, 0.6, 1.0);
+
+/// `foxglove.KeyValuePair`.
+pub fn kv(key: &str, value: impl ToString) -> KeyValuePair {
+    KeyValuePair {
+        key: key.to_string(),
+        value: value.to_string(),
     }
-    /// The same value on all three axes (the size of a sphere, for instance).
-    pub fn splat(v: f64) -> Self {
-        Vector3 { x: v, y: v, z: v }
+}
+
+/// An entity with no primitives yet (lifetime 0: it stays until replaced or deleted).
+pub fn entity(timestamp: Timestamp, frame_id: &str, id: String, lifetime: Duration) -> SceneEntity {
+    SceneEntity {
+        timestamp: Some(timestamp),
+        frame_id: frame_id.to_string(),
+        id,
+        lifetime: Some(lifetime),
+        ..Default::default()
     }
 }
 
-/// `foxglove.Quaternion` (x, y, z, w).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Quaternion {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-    pub w: f64,
+/// `foxglove.Log.Level`, in our names.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+pub enum LogLevel {
+    Debug = 1,
+    Info = 2,
+    Warning = 3,
+    Error = 4,
+    Fatal = 5,
 }
 
-impl Quaternion {
-    pub const IDENTITY: Quaternion = Quaternion {
-        x: 0.0,
-        y: 0.0,
-        z: 0.0,
-        w: 1.0,
-    };
-
-    /// The shortest rotation taking the unit vector `from` onto the unit vector `to`.
-    /// Both must be unit vectors. Antiparallel vectors give a half turn about an axis
-    /// perpendicular to `from`.
-    fn rotation_between(from: [f64; 3], to: [f64; 3]) -> Self {
-        let d = from[0] * to[0] + from[1] * to[1] + from[2] * to[2];
-        if d < -1.0 + 1e-12 {
-            // Half turn about any axis perpendicular to `from`.
-            let a = if from[0].abs() < 0.9 {
-                [1.0, 0.0, 0.0]
-            } else {
-                [0.0, 1.0, 0.0]
-            };
-            let c = cross(from, a);
-            let n = norm(c);
-            return Quaternion {
-                x: c[0] / n,
-                y: c[1] / n,
-                z: c[2] / n,
-                w: 0.0,
-            };
-        }
-        let c = cross(from, to);
-        let w = 1.0 + d;
-        let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + w * w).sqrt();
-        Quaternion {
+/// The shortest rotation taking the unit vector `from` onto the unit vector `to`.
+/// Both must be unit vectors. Antiparallel vectors give a half turn about an axis
+/// perpendicular to `from`.
+fn rotation_between(from: [f64; 3], to: [f64; 3]) -> Quaternion {
+    let d = from[0] * to[0] + from[1] * to[1] + from[2] * to[2];
+    if d < -1.0 + 1e-12 {
+        // Half turn about any axis perpendicular to `from`.
+        let a = if from[0].abs() < 0.9 {
+            [1.0, 0.0, 0.0]
+        } else {
+            [0.0, 1.0, 0.0]
+        };
+        let c = cross(from, a);
+        let n = norm(c);
+        return Quaternion {
             x: c[0] / n,
             y: c[1] / n,
             z: c[2] / n,
-            w: w / n,
-        }
+            w: 0.0,
+        };
     }
-
-    /// Rotation taking the cylinder's local z axis onto `normal` (a unit vector).
-    pub fn z_onto(normal: [f64; 3]) -> Self {
-        Self::rotation_between([0.0, 0.0, 1.0], normal)
+    let c = cross(from, to);
+    let w = 1.0 + d;
+    let n = (c[0] * c[0] + c[1] * c[1] + c[2] * c[2] + w * w).sqrt();
+    Quaternion {
+        x: c[0] / n,
+        y: c[1] / n,
+        z: c[2] / n,
+        w: w / n,
     }
+}
 
-    /// Rotation taking the arrow's local x axis onto `dir` (a unit vector).
-    pub fn x_onto(dir: [f64; 3]) -> Self {
-        Self::rotation_between([1.0, 0.0, 0.0], dir)
-    }
+/// Rotation taking the cylinder's local z axis onto `normal` (a unit vector).
+pub fn z_onto(normal: [f64; 3]) -> Quaternion {
+    rotation_between([0.0, 0.0, 1.0], normal)
+}
 
-    /// Components rounded to `decimals` decimal places (smaller JSON, better compression).
-    pub fn rounded(self, decimals: i32) -> Self {
-        Quaternion {
-            x: round_to(self.x, decimals),
-            y: round_to(self.y, decimals),
-            z: round_to(self.z, decimals),
-            w: round_to(self.w, decimals),
-        }
+/// Rotation taking the arrow's local x axis onto `dir` (a unit vector).
+pub fn x_onto(dir: [f64; 3]) -> Quaternion {
+    rotation_between([1.0, 0.0, 0.0], dir)
+}
+
+/// Components rounded to `decimals` decimal places (better compression).
+pub fn rounded(q: Quaternion, decimals: i32) -> Quaternion {
+    Quaternion {
+        x: round_to(q.x, decimals),
+        y: round_to(q.y, decimals),
+        z: round_to(q.z, decimals),
+        w: round_to(q.w, decimals),
     }
 }
 
@@ -137,264 +182,6 @@ fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 /// Euclidean length of a 3-vector.
 pub fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-/// `foxglove.Color`, components in [0, 1].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Color {
-    pub r: f64,
-    pub g: f64,
-    pub b: f64,
-    pub a: f64,
-}
-
-impl Color {
-    pub const fn rgba(r: f64, g: f64, b: f64, a: f64) -> Self {
-        Color { r, g, b, a }
-    }
-    /// The paper's convention for tensile cracks.
-    pub const TENSILE: Color = Color::rgba(0.9, 0.1, 0.1, 1.0);
-    /// The paper's convention for shear cracks.
-    pub const SHEAR: Color = Color::rgba(0.1, 0.25, 0.95, 1.0);
-    /// Particles without a field to colour them by, and NaN field values.
-    pub const NEUTRAL: Color = Color::rgba(0.6, 0.6, 0.6, 1.0);
-}
-
-/// `foxglove.Pose`.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Pose {
-    pub position: Vector3,
-    pub orientation: Quaternion,
-}
-
-impl Pose {
-    pub const IDENTITY: Pose = Pose {
-        position: Vector3 {
-            x: 0.0,
-            y: 0.0,
-            z: 0.0,
-        },
-        orientation: Quaternion::IDENTITY,
-    };
-    /// At `position`, not rotated.
-    pub fn at(position: Vector3) -> Self {
-        Pose {
-            position,
-            orientation: Quaternion::IDENTITY,
-        }
-    }
-}
-
-/// `foxglove.SpherePrimitive`: `size` is the diameter on each axis.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SpherePrimitive {
-    pub pose: Pose,
-    pub size: Vector3,
-    pub color: Color,
-}
-
-/// `foxglove.CubePrimitive`: `size` is the edge length on each axis.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CubePrimitive {
-    pub pose: Pose,
-    pub size: Vector3,
-    pub color: Color,
-}
-
-/// `foxglove.CylinderPrimitive`: axis along local z; `size` = (diameter x, diameter y, height).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct CylinderPrimitive {
-    pub pose: Pose,
-    pub size: Vector3,
-    pub bottom_scale: f64,
-    pub top_scale: f64,
-    pub color: Color,
-}
-
-/// `foxglove.ArrowPrimitive`: points along local +x.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct ArrowPrimitive {
-    pub pose: Pose,
-    pub shaft_length: f64,
-    pub shaft_diameter: f64,
-    pub head_length: f64,
-    pub head_diameter: f64,
-    pub color: Color,
-}
-
-/// `foxglove.LineType`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum LineType {
-    LineStrip = 0,
-    LineLoop = 1,
-    LineList = 2,
-}
-
-impl Serialize for LineType {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_u8(*self as u8)
-    }
-}
-
-/// `foxglove.LinePrimitive`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct LinePrimitive {
-    #[serde(rename = "type")]
-    pub kind: LineType,
-    pub pose: Pose,
-    /// Pixels if `scale_invariant`, else metres.
-    pub thickness: f64,
-    pub scale_invariant: bool,
-    pub points: Vec<Vector3>,
-    pub color: Color,
-    pub colors: Vec<Color>,
-    pub indices: Vec<u32>,
-}
-
-/// `foxglove.TriangleListPrimitive`: with `indices`, `points` is a vertex buffer.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TriangleListPrimitive {
-    pub pose: Pose,
-    pub points: Vec<Vector3>,
-    pub color: Color,
-    pub colors: Vec<Color>,
-    pub indices: Vec<u32>,
-}
-
-/// `foxglove.TextPrimitive`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct TextPrimitive {
-    pub pose: Pose,
-    pub billboard: bool,
-    pub font_size: f64,
-    pub scale_invariant: bool,
-    pub color: Color,
-    pub text: String,
-}
-
-/// `foxglove.KeyValuePair`.
-#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
-pub struct KeyValuePair {
-    pub key: String,
-    pub value: String,
-}
-
-impl KeyValuePair {
-    pub fn new(key: &str, value: impl ToString) -> Self {
-        KeyValuePair {
-            key: key.to_string(),
-            value: value.to_string(),
-        }
-    }
-}
-
-/// `foxglove.SceneEntity`. Every list is required by the official schema, so all are present.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SceneEntity {
-    pub timestamp: Timestamp,
-    pub frame_id: String,
-    pub id: String,
-    /// Zero: the entity stays until replaced (same `id`) or deleted.
-    pub lifetime: Timestamp,
-    pub frame_locked: bool,
-    pub metadata: Vec<KeyValuePair>,
-    pub arrows: Vec<ArrowPrimitive>,
-    pub cubes: Vec<CubePrimitive>,
-    pub spheres: Vec<SpherePrimitive>,
-    pub cylinders: Vec<CylinderPrimitive>,
-    pub lines: Vec<LinePrimitive>,
-    pub triangles: Vec<TriangleListPrimitive>,
-    pub texts: Vec<TextPrimitive>,
-    /// Always empty: we never ship 3D models.
-    pub models: [u8; 0],
-}
-
-impl SceneEntity {
-    /// An entity with no primitives yet.
-    pub fn new(timestamp: Timestamp, frame_id: &str, id: String, lifetime: Timestamp) -> Self {
-        SceneEntity {
-            timestamp,
-            frame_id: frame_id.to_string(),
-            id,
-            lifetime,
-            frame_locked: false,
-            metadata: Vec::new(),
-            arrows: Vec::new(),
-            cubes: Vec::new(),
-            spheres: Vec::new(),
-            cylinders: Vec::new(),
-            lines: Vec::new(),
-            triangles: Vec::new(),
-            texts: Vec::new(),
-            models: [],
-        }
-    }
-}
-
-/// `foxglove.SceneEntityDeletionType`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DeletionType {
-    MatchingId = 0,
-    All = 1,
-}
-
-impl Serialize for DeletionType {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_u8(*self as u8)
-    }
-}
-
-/// `foxglove.SceneEntityDeletion`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SceneEntityDeletion {
-    pub timestamp: Timestamp,
-    #[serde(rename = "type")]
-    pub kind: DeletionType,
-    pub id: String,
-}
-
-/// `foxglove.SceneUpdate`: both lists are required.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct SceneUpdate {
-    pub deletions: Vec<SceneEntityDeletion>,
-    pub entities: Vec<SceneEntity>,
-}
-
-/// `foxglove.FrameTransform`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct FrameTransform {
-    pub timestamp: Timestamp,
-    pub parent_frame_id: String,
-    pub child_frame_id: String,
-    pub translation: Vector3,
-    pub rotation: Quaternion,
-}
-
-/// `foxglove.LogLevel`.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
-pub enum LogLevel {
-    Debug = 1,
-    Info = 2,
-    Warning = 3,
-    Error = 4,
-    Fatal = 5,
-}
-
-impl Serialize for LogLevel {
-    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        s.serialize_u8(*self as u8)
-    }
-}
-
-/// `foxglove.Log`.
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Log {
-    pub timestamp: Timestamp,
-    pub level: LogLevel,
-    pub message: String,
-    pub name: String,
-    pub file: String,
-    pub line: u32,
 }
 
 /// `x` rounded to `decimals` decimal places.
@@ -445,12 +232,12 @@ const GREY: [[f64; 3]; 2] = [[0.15, 0.15, 0.15], [1.0, 1.0, 1.0]];
 
 impl ColorMap {
     /// Colour of `t` in [0, 1] (clamped), quantised to 256 levels and 3 decimals so that
-    /// equal colours compress well. NaN gives [`Color::NEUTRAL`].
+    /// equal colours compress well. NaN gives [`NEUTRAL`].
     pub fn color(self, t: f64, alpha: f64) -> Color {
         if t.is_nan() {
             return Color {
                 a: alpha,
-                ..Color::NEUTRAL
+                ..NEUTRAL
             };
         }
         let t = (t.clamp(0.0, 1.0) * 255.0).round() / 255.0;
@@ -499,11 +286,11 @@ mod tests {
             [0.0, -1.0, 0.0],
             [s, s, -s],
         ] {
-            let r = rotate(Quaternion::z_onto(n), [0.0, 0.0, 1.0]);
+            let r = rotate(z_onto(n), [0.0, 0.0, 1.0]);
             for k in 0..3 {
                 assert!((r[k] - n[k]).abs() < 1e-12, "{n:?} -> {r:?}");
             }
-            let r = rotate(Quaternion::x_onto(n), [1.0, 0.0, 0.0]);
+            let r = rotate(x_onto(n), [1.0, 0.0, 0.0]);
             for k in 0..3 {
                 assert!((r[k] - n[k]).abs() < 1e-12, "{n:?} -> {r:?}");
             }

@@ -1,9 +1,13 @@
 //! The MCAP logger: a `run.mcap` that opens in Foxglove with no set-up.
 //!
-//! [`McapLogger`] takes plain data (slices of positions, radii, glyph structs) and writes
-//! Foxglove's well-known schemas as JSON, each channel carrying the official JSON schema, into a
-//! chunked, zstd-compressed MCAP file with a summary section, message and chunk indexes and
-//! statistics (the `mcap` crate's writer does this), so that Foxglove opens it quickly and seeks.
+//! [`McapLogger`] takes plain data (slices of positions, radii, glyph structs) and logs
+//! Foxglove's well-known schemas through the official SDK (the `foxglove` crate): typed structs
+//! encoded as protobuf, each channel carrying its schema's FileDescriptorSet, into a chunked,
+//! zstd-compressed MCAP file with a summary section, message and chunk indexes and statistics
+//! (the SDK's MCAP sink, on the `mcap` crate's writer), so that Foxglove opens it quickly and
+//! seeks. Our own `/test/state` stays JSON with its JSON schema. The logger logs into an SDK
+//! [`Context`]: a private one for a file alone, or the live server's ([`super::live`]), whose
+//! WebSocket sink then gets the same messages as the file (or alone: a live-only run).
 //!
 //! # Topics
 //!
@@ -28,8 +32,8 @@
 //!
 //! Lengths in the file are metres (times [`McapOptions::display_scale`], 1 by default), in the
 //! frame `specimen` (origin at the centre of the bottom face, z along the axis), child of `world`.
-//! Positions are rounded to [`McapOptions::position_resolution_m`] (1 µm): smaller JSON that
-//! compresses far better, and far below what a screen shows. `/test/state` gives stresses in
+//! Positions are rounded to [`McapOptions::position_resolution_m`] (1 µm): messages that
+//! compress far better, and far below what a screen shows. `/test/state` gives stresses in
 //! MPa and energies in J (the unit is in each field name), converted from the SI [`TestState`].
 //!
 //! # Time mapping
@@ -55,15 +59,15 @@
 //! disk. By default only the particles on the specimen's surface are drawn
 //! ([`ParticleView::Surface`]).
 //!
-//! Measured (test `tests/mcap_size.rs`, 12,000 spheres of mean radius 1.33 mm, defaults, zstd):
-//! about **25 B per drawn sphere per frame** after compression (208 B as raw JSON); the surface
-//! view draws ~2,500 of the 12,000 (~61 kB a frame, ~300 kB for the full set); about **500 B
-//! per crack**, nearly all of it the periodic snapshots (one snapshot of *n* cracks costs ~20 B
-//! per crack; the increment alone ~40 B); ~175 B per AE event with its located event; ~200 B
-//! per state sample; ~22 kB per membrane frame (3,200 vertices with wireframe) with platens.
-//! A paper-resolution test at the defaults — 500 scene frames (what the first 150 ms of
-//! simulated time give: 250 frames at 0.2 ms, then 250 at 0.4 ms), 10,000 cracks, 3,000 events,
-//! 5,000 state samples — comes to about **48 MB**; with [`ParticleView::All`] about 170 MB.
+//! Measured (test `tests/mcap_size.rs`, 12,000 spheres of mean radius 1.33 mm, defaults, zstd,
+//! protobuf through the SDK): about **27 B per drawn sphere per frame** after compression; the
+//! surface view draws ~2,500 of the 12,000 (~68 kB a frame, ~350 kB for the full set); about
+//! **750 B per crack**, nearly all of it the periodic snapshots (the increment alone ~41 B);
+//! ~175 B per AE event with its located event; ~190 B per state sample; ~24 kB per membrane
+//! frame (3,200 vertices with wireframe) with platens. A paper-resolution test at the defaults —
+//! 500 scene frames (what the first 150 ms of simulated time give: 250 frames at 0.2 ms, then
+//! 250 at 0.4 ms), 10,000 cracks, 3,000 events, 5,000 state samples — comes to about **55 MB**
+//! (60 MB with the former hand-written JSON); with [`ParticleView::All`] about 196 MB (178 MB).
 //!
 //! # Bad input
 //!
@@ -75,15 +79,19 @@
 //! on `/log`.
 
 use super::foxglove::{
-    self as fg, round_to, ArrowPrimitive, Color, ColorMap, CylinderPrimitive, KeyValuePair,
-    LinePrimitive, LineType, LogLevel, Pose, Quaternion, SceneEntity, SceneUpdate, SpherePrimitive,
-    TextPrimitive, Timestamp, TriangleListPrimitive, Vector3,
+    self as fg, round_to, ArrowPrimitive, Color, ColorMap, CylinderPrimitive, FrameTransform,
+    LinePrimitive, LineType, Log, LogLevel, Point3, SceneEntity, SceneUpdate, SpherePrimitive,
+    TextPrimitive, TriangleListPrimitive, Vector3,
 };
-use ::mcap::{records::MessageHeader, Compression, WriteOptions, Writer};
+use foxglove::{
+    Channel, Context, Encode, FoxgloveError, McapCompression, McapWriteOptions, McapWriterHandle,
+    PartialMetadata, RawChannel, Schema,
+};
 use std::collections::{BTreeMap, HashMap, HashSet};
 use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
 /// Topic of the particles.
 pub const TOPIC_PARTICLES: &str = "/specimen/particles";
@@ -121,10 +129,7 @@ pub enum McapError {
         source: std::io::Error,
     },
     #[error("MCAP write failed ({what}): {source}")]
-    Write {
-        what: String,
-        source: ::mcap::McapError,
-    },
+    Write { what: String, source: FoxgloveError },
     #[error("cannot finish MCAP file {path}: {source}")]
     Flush {
         path: PathBuf,
@@ -556,10 +561,8 @@ pub struct McapSummary {
     pub message_count: u64,
     /// Messages per topic.
     pub messages: BTreeMap<String, u64>,
-    /// Uncompressed JSON bytes per topic.
+    /// Uncompressed message bytes per topic (protobuf, or JSON for `/test/state`).
     pub payload_bytes: BTreeMap<String, u64>,
-    /// Chunks written.
-    pub chunk_count: u32,
     /// Log time of the first and last message [ns].
     pub log_time_range_ns: (u64, u64),
     pub skipped: SkipCounts,
@@ -628,13 +631,17 @@ struct Selection {
 /// println!("{:?} bytes", summary.file_bytes);
 /// # Ok::<(), demae::output::mcap::McapError>(())
 /// ```
-pub struct McapLogger<W: Write + Seek = BufWriter<File>> {
-    writer: Writer<W>,
+pub struct McapLogger<W: Write + Seek + Send + 'static = BufWriter<File>> {
+    /// The SDK's context: the MCAP file and, with `--live`, the WebSocket server are its sinks.
+    ctx: Arc<Context>,
+    /// The MCAP file (None: live only).
+    file: Option<McapWriterHandle<W>>,
     opts: McapOptions,
     path: Option<PathBuf>,
-    scene_schema: Option<u16>,
-    channels: HashMap<&'static str, u16>,
-    sequence: HashMap<u16, u32>,
+    scene: HashMap<&'static str, Channel<SceneUpdate>>,
+    tf: Channel<FrameTransform>,
+    log: Channel<Log>,
+    state: Arc<RawChannel>,
     messages: BTreeMap<String, u64>,
     payload_bytes: BTreeMap<String, u64>,
     /// Decimal places of lengths in the file.
@@ -660,17 +667,44 @@ pub struct McapLogger<W: Write + Seek = BufWriter<File>> {
     log_range: Option<(u64, u64)>,
 }
 
+/// The scene topics (all `foxglove.SceneUpdate`).
+const SCENE_TOPICS: [&str; 8] = [
+    TOPIC_PARTICLES,
+    TOPIC_CRACKS,
+    TOPIC_CRACKS_SNAPSHOT,
+    TOPIC_PLATENS,
+    TOPIC_MEMBRANE,
+    TOPIC_EVENTS,
+    TOPIC_LOCATED,
+    TOPIC_SENSORS,
+];
+
 impl McapLogger<BufWriter<File>> {
     /// Create (truncate) `path` and start a run file.
     pub fn create(path: impl AsRef<Path>, opts: McapOptions) -> Result<Self> {
-        let path = path.as_ref().to_path_buf();
+        Self::create_in(Some(path.as_ref()), opts, None)
+    }
+
+    /// Log into `ctx` (the live server's context, whose sinks already include the WebSocket
+    /// server) and, if `path` is given, also into that MCAP file; with neither a file nor a
+    /// context nothing would be seen, so `ctx` None gives a private context.
+    pub fn create_in(
+        path: Option<&Path>,
+        opts: McapOptions,
+        ctx: Option<Arc<Context>>,
+    ) -> Result<Self> {
         opts.validate()?;
-        let file = File::create(&path).map_err(|source| McapError::Create {
-            path: path.clone(),
-            source,
-        })?;
-        let mut logger = Self::new(BufWriter::new(file), opts)?;
-        logger.path = Some(path);
+        let file = match path {
+            Some(p) => Some(BufWriter::new(File::create(p).map_err(|source| {
+                McapError::Create {
+                    path: p.to_path_buf(),
+                    source,
+                }
+            })?)),
+            None => None,
+        };
+        let mut logger = Self::open(file, opts, ctx)?;
+        logger.path = path.map(Path::to_path_buf);
         Ok(logger)
     }
 
@@ -680,48 +714,89 @@ impl McapLogger<BufWriter<File>> {
         let path = self.path.clone();
         let (mut summary, buf) = self.finish_into_inner()?;
         let p = path.unwrap_or_default();
-        let file = buf.into_inner().map_err(|e| McapError::Flush {
-            path: p.clone(),
-            source: e.into_error(),
-        })?;
-        file.sync_all().map_err(|source| McapError::Flush {
-            path: p.clone(),
-            source,
-        })?;
-        summary.file_bytes = file.metadata().ok().map(|m| m.len());
+        if let Some(buf) = buf {
+            let file = buf.into_inner().map_err(|e| McapError::Flush {
+                path: p.clone(),
+                source: e.into_error(),
+            })?;
+            file.sync_all().map_err(|source| McapError::Flush {
+                path: p.clone(),
+                source,
+            })?;
+            summary.file_bytes = file.metadata().ok().map(|m| m.len());
+        }
         Ok(summary)
     }
 }
 
-impl<W: Write + Seek> McapLogger<W> {
-    /// Start a run file on any seekable writer (e.g. `std::io::Cursor<Vec<u8>>`).
+impl<W: Write + Seek + Send + 'static> McapLogger<W> {
+    /// Start a run file on any seekable writer (e.g. `std::io::Cursor<Vec<u8>>`), with a
+    /// private SDK context.
     pub fn new(w: W, opts: McapOptions) -> Result<Self> {
+        Self::open(Some(w), opts, None)
+    }
+
+    /// Start logging into `ctx` (a private context if None) and, if `w` is given, into an
+    /// MCAP file on it: chunked, zstd, with a summary section, indexes and statistics.
+    pub fn open(w: Option<W>, opts: McapOptions, ctx: Option<Arc<Context>>) -> Result<Self> {
         opts.validate()?;
-        let mut wo = WriteOptions::new()
-            .profile("")
-            .library(format!("demae {}", env!("CARGO_PKG_VERSION")))
-            .chunk_size(Some(opts.chunk_size))
-            // 2 shared cores: compress on this thread.
-            .compression_threads(0);
-        wo = match opts.zstd_level {
-            Some(level) => wo
-                .compression(Some(Compression::Zstd))
-                .compression_level(level),
-            None => wo.compression(None),
+        let ctx = ctx.unwrap_or_else(Context::new);
+        let file = match w {
+            Some(w) => {
+                let wo = McapWriteOptions::new()
+                    .profile("")
+                    .chunk_size(Some(opts.chunk_size))
+                    // 2 shared cores: compress on this thread.
+                    .compression_threads(0);
+                let wo = match opts.zstd_level {
+                    Some(level) => wo
+                        .compression(Some(McapCompression::Zstd))
+                        .compression_level(level),
+                    None => wo.compression(None),
+                };
+                let h = ctx
+                    .mcap_writer_with_options(wo)
+                    .create(w)
+                    .map_err(|source| McapError::Write {
+                        what: "file header".into(),
+                        source,
+                    })?;
+                Some(h)
+            }
+            None => None,
         };
-        let writer = wo.create(w).map_err(|source| McapError::Write {
-            what: "file header".into(),
-            source,
-        })?;
+        // Every channel is made now, so that a live client can subscribe before the first
+        // message; the file gets a channel only with its first message.
+        let scene = SCENE_TOPICS
+            .iter()
+            .map(|&t| (t, ctx.channel_builder(t).build::<SceneUpdate>()))
+            .collect();
+        let tf = ctx.channel_builder(TOPIC_TF).build::<FrameTransform>();
+        let log = ctx.channel_builder(TOPIC_LOG).build::<Log>();
+        let state = ctx
+            .channel_builder(TOPIC_STATE)
+            .message_encoding("json")
+            .schema(Schema::new(
+                "dem.TestState",
+                "jsonschema",
+                fg::TEST_STATE_SCHEMA.as_bytes().to_vec(),
+            ))
+            .build_raw()
+            .map_err(|source| McapError::Write {
+                what: format!("channel {TOPIC_STATE}"),
+                source,
+            })?;
         let res = opts.position_resolution_m * opts.display_scale;
         let decimals = (-res.log10()).ceil().clamp(0.0, 15.0) as i32;
         let interval = opts.scene_interval_s;
         let mut logger = McapLogger {
-            writer,
+            ctx,
+            file,
             path: None,
-            scene_schema: None,
-            channels: HashMap::new(),
-            sequence: HashMap::new(),
+            scene,
+            tf,
+            log,
+            state,
             messages: BTreeMap::new(),
             payload_bytes: BTreeMap::new(),
             decimals,
@@ -749,6 +824,11 @@ impl<W: Write + Seek> McapLogger<W> {
         logger.write_metadata()?;
         logger.log_transform(0.0)?;
         Ok(logger)
+    }
+
+    /// The SDK context this logger logs into.
+    pub fn context(&self) -> &Arc<Context> {
+        &self.ctx
     }
 
     /// Log time [ns] of simulated time `sim_t` [s]: `start_time_ns + round(sim_t · time_scale · 1e9)`.
@@ -810,67 +890,28 @@ impl<W: Write + Seek> McapLogger<W> {
             "state_units".into(),
             "stress MPa, energy J, strain -, rate 1/s".into(),
         );
-        self.writer
-            .write_metadata(&::mcap::records::Metadata {
-                name: "demae".into(),
-                metadata: m,
-            })
-            .map_err(|source| McapError::Write {
-                what: "metadata record".into(),
-                source,
-            })
-    }
-
-    fn channel(&mut self, topic: &'static str) -> Result<u16> {
-        if let Some(&c) = self.channels.get(topic) {
-            return Ok(c);
+        match &self.file {
+            Some(f) => f
+                .write_metadata("demae", m)
+                .map_err(|source| McapError::Write {
+                    what: "metadata record".into(),
+                    source,
+                }),
+            None => Ok(()),
         }
-        let wr = |what: String| move |source| McapError::Write { what, source };
-        let schema = match topic {
-            TOPIC_STATE => self
-                .writer
-                .add_schema(
-                    "dem.TestState",
-                    "jsonschema",
-                    fg::TEST_STATE_SCHEMA.as_bytes(),
-                )
-                .map_err(wr("schema dem.TestState".into()))?,
-            TOPIC_LOG => self
-                .writer
-                .add_schema("foxglove.Log", "jsonschema", fg::LOG_SCHEMA.as_bytes())
-                .map_err(wr("schema foxglove.Log".into()))?,
-            TOPIC_TF => self
-                .writer
-                .add_schema(
-                    "foxglove.FrameTransform",
-                    "jsonschema",
-                    fg::FRAME_TRANSFORM_SCHEMA.as_bytes(),
-                )
-                .map_err(wr("schema foxglove.FrameTransform".into()))?,
-            _ => match self.scene_schema {
-                Some(s) => s,
-                None => {
-                    let s = self
-                        .writer
-                        .add_schema(
-                            "foxglove.SceneUpdate",
-                            "jsonschema",
-                            fg::SCENE_UPDATE_SCHEMA.as_bytes(),
-                        )
-                        .map_err(wr("schema foxglove.SceneUpdate".into()))?;
-                    self.scene_schema = Some(s);
-                    s
-                }
-            },
-        };
-        let c = self
-            .writer
-            .add_channel(schema, topic, "json", &BTreeMap::new())
-            .map_err(wr(format!("channel {topic}")))?;
-        self.channels.insert(topic, c);
-        Ok(c)
     }
 
+    /// Count a message of `bytes` on `topic` at `log_ns`.
+    fn count(&mut self, topic: &str, log_ns: u64, bytes: usize) {
+        *self.messages.entry(topic.to_string()).or_insert(0) += 1;
+        *self.payload_bytes.entry(topic.to_string()).or_insert(0) += bytes as u64;
+        self.log_range = Some(match self.log_range {
+            None => (log_ns, log_ns),
+            Some((a, b)) => (a.min(log_ns), b.max(log_ns)),
+        });
+    }
+
+    /// Log our own JSON message (`dem.TestState`) at log time `log_ns`.
     fn write_json<T: serde::Serialize>(
         &mut self,
         topic: &'static str,
@@ -881,27 +922,9 @@ impl<W: Write + Seek> McapLogger<W> {
             what: topic,
             source,
         })?;
-        let channel_id = self.channel(topic)?;
-        let seq = self.sequence.entry(channel_id).or_insert(0);
-        *seq = seq.wrapping_add(1);
-        let header = MessageHeader {
-            channel_id,
-            sequence: *seq,
-            log_time: log_ns,
-            publish_time: log_ns,
-        };
-        self.writer
-            .write_to_known_channel(&header, &data)
-            .map_err(|source| McapError::Write {
-                what: format!("message on {topic}"),
-                source,
-            })?;
-        *self.messages.entry(topic.to_string()).or_insert(0) += 1;
-        *self.payload_bytes.entry(topic.to_string()).or_insert(0) += data.len() as u64;
-        self.log_range = Some(match self.log_range {
-            None => (log_ns, log_ns),
-            Some((a, b)) => (a.min(log_ns), b.max(log_ns)),
-        });
+        self.state
+            .log_with_meta(&data, PartialMetadata::with_log_time(log_ns));
+        self.count(topic, log_ns, data.len());
         Ok(())
     }
 
@@ -915,17 +938,22 @@ impl<W: Write + Seek> McapLogger<W> {
             deletions: Vec::new(),
             entities: vec![entity],
         };
-        self.write_json(topic, log_ns, &update)
+        let bytes = update.encoded_len().unwrap_or(0);
+        if let Some(c) = self.scene.get(topic) {
+            c.log_with_time(&update, log_ns);
+        }
+        self.count(topic, log_ns, bytes);
+        Ok(())
     }
 
     fn entity(&self, log_ns: u64, id: String, lifetime_ns: u64, sim_t: f64) -> SceneEntity {
-        let mut e = SceneEntity::new(
-            Timestamp::from_ns(log_ns),
+        let mut e = fg::entity(
+            fg::timestamp(log_ns),
             FRAME_SPECIMEN,
             id,
-            Timestamp::from_ns(lifetime_ns),
+            fg::duration(lifetime_ns),
         );
-        e.metadata.push(KeyValuePair::new("sim_time_s", sim_t));
+        e.metadata.push(fg::kv("sim_time_s", sim_t));
         e
     }
 
@@ -935,7 +963,11 @@ impl<W: Write + Seek> McapLogger<W> {
     }
 
     fn point(&self, p: [f64; 3]) -> Vector3 {
-        Vector3::new(self.len(p[0]), self.len(p[1]), self.len(p[2]))
+        fg::v3(self.len(p[0]), self.len(p[1]), self.len(p[2]))
+    }
+
+    fn point3(&self, p: [f64; 3]) -> Point3 {
+        fg::point3(self.point(p))
     }
 
     fn skip_warning(&mut self, sim_t: f64, kind: &'static str, detail: String) -> Result<()> {
@@ -951,14 +983,17 @@ impl<W: Write + Seek> McapLogger<W> {
 
     fn log_transform(&mut self, sim_t: f64) -> Result<()> {
         let t = self.time("frame transform", sim_t)?;
-        let tf = fg::FrameTransform {
-            timestamp: Timestamp::from_ns(t),
+        let tf = FrameTransform {
+            timestamp: Some(fg::timestamp(t)),
             parent_frame_id: FRAME_WORLD.into(),
             child_frame_id: FRAME_SPECIMEN.into(),
-            translation: Vector3::splat(0.0),
-            rotation: Quaternion::IDENTITY,
+            translation: Some(fg::splat(0.0)),
+            rotation: Some(fg::IDENTITY),
         };
-        self.write_json(TOPIC_TF, t, &tf)
+        let bytes = tf.encoded_len().unwrap_or(0);
+        self.tf.log_with_time(&tf, t);
+        self.count(TOPIC_TF, t, bytes);
+        Ok(())
     }
 
     /// Particles at `sim_t`: spheres of diameter 2·`radii[i]` at `positions[i]` [m], coloured
@@ -1036,24 +1071,24 @@ impl<W: Write + Seek> McapLogger<W> {
             let color = if field.is_empty() {
                 Color {
                     a: alpha,
-                    ..Color::NEUTRAL
+                    ..fg::NEUTRAL
                 }
             } else {
                 self.opts.colormap.color((field[i] - lo) / span, alpha)
             };
             e.spheres.push(SpherePrimitive {
-                pose: Pose::at(self.point(p)),
-                size: Vector3::splat(self.len(2.0 * r)),
-                color,
+                pose: fg::pose_at(self.point(p)),
+                size: Some(fg::splat(self.len(2.0 * r))),
+                color: Some(color),
             });
         }
         e.metadata.extend([
-            KeyValuePair::new("field", field_name),
-            KeyValuePair::new("field_min", lo),
-            KeyValuePair::new("field_max", hi),
-            KeyValuePair::new("colormap", format!("{:?}", self.opts.colormap)),
-            KeyValuePair::new("shown", e.spheres.len()),
-            KeyValuePair::new("total", n),
+            fg::kv("field", field_name),
+            fg::kv("field_min", lo),
+            fg::kv("field_max", hi),
+            fg::kv("colormap", format!("{:?}", self.opts.colormap)),
+            fg::kv("shown", e.spheres.len()),
+            fg::kv("total", n),
         ]);
         let drawn = indices.indices.len();
         self.selection = Some(indices);
@@ -1118,17 +1153,14 @@ impl<W: Write + Seek> McapLogger<W> {
             self.pending_tensile += c.tensile as usize;
             accepted += 1;
             self.pending_cracks.push(CylinderPrimitive {
-                pose: Pose {
-                    position: self.point(c.position),
-                    orientation: Quaternion::z_onto(n).rounded(4),
-                },
-                size: Vector3::new(d, d, h),
+                pose: fg::pose(self.point(c.position), fg::rounded(fg::z_onto(n), 4)),
+                size: Some(fg::v3(d, d, h)),
                 bottom_scale: 1.0,
                 top_scale: 1.0,
                 color: if c.tensile {
-                    Color::TENSILE
+                    Some(fg::TENSILE)
                 } else {
-                    Color::SHEAR
+                    Some(fg::SHEAR)
                 },
             });
         }
@@ -1162,10 +1194,8 @@ impl<W: Write + Seek> McapLogger<W> {
         let mut e = self.entity(t, format!("cracks/{}", self.crack_batches), 0, sim_t);
         e.cylinders = std::mem::take(&mut self.pending_cracks);
         let (n, tensile) = (e.cylinders.len(), std::mem::take(&mut self.pending_tensile));
-        e.metadata.extend([
-            KeyValuePair::new("tensile", tensile),
-            KeyValuePair::new("shear", n - tensile),
-        ]);
+        e.metadata
+            .extend([fg::kv("tensile", tensile), fg::kv("shear", n - tensile)]);
         self.cracks_all.extend(e.cylinders.iter().cloned());
         self.tensile_count += tensile as u64;
         self.crack_batches += 1;
@@ -1188,8 +1218,8 @@ impl<W: Write + Seek> McapLogger<W> {
         let mut e = self.entity(t, "cracks/all".into(), 0, sim_t);
         e.cylinders = self.cracks_all.clone();
         e.metadata.extend([
-            KeyValuePair::new("tensile", self.tensile_count),
-            KeyValuePair::new("shear", self.cracks_all.len() as u64 - self.tensile_count),
+            fg::kv("tensile", self.tensile_count),
+            fg::kv("shear", self.cracks_all.len() as u64 - self.tensile_count),
         ]);
         self.write_entity(TOPIC_CRACKS_SNAPSHOT, t, e)?;
         self.last_snapshot = sim_t;
@@ -1215,18 +1245,18 @@ impl<W: Write + Seek> McapLogger<W> {
                 continue;
             }
             e.spheres.push(SpherePrimitive {
-                pose: Pose::at(self.point(ev.position)),
-                size: Vector3::splat(self.len(self.opts.event_sizing.diameter(ev.magnitude))),
-                color: Color::rgba(1.0, 0.6, 0.0, 0.85),
+                pose: fg::pose_at(self.point(ev.position)),
+                size: Some(fg::splat(
+                    self.len(self.opts.event_sizing.diameter(ev.magnitude)),
+                )),
+                color: Some(fg::rgba(1.0, 0.6, 0.0, 0.85)),
             });
         }
         let n = e.spheres.len();
         if n > 0 {
             if let [ev] = events {
-                e.metadata.extend([
-                    KeyValuePair::new("event_id", ev.id),
-                    KeyValuePair::new("mw", ev.magnitude),
-                ]);
+                e.metadata
+                    .extend([fg::kv("event_id", ev.id), fg::kv("mw", ev.magnitude)]);
             }
             self.event_batches += 1;
             self.write_entity(TOPIC_EVENTS, t, e)?;
@@ -1256,22 +1286,24 @@ impl<W: Write + Seek> McapLogger<W> {
                 continue;
             }
             e.spheres.push(SpherePrimitive {
-                pose: Pose::at(self.point(l.located)),
-                size: Vector3::splat(self.len(self.opts.event_sizing.diameter(l.magnitude))),
-                color: Color::rgba(0.1, 0.85, 0.3, 0.85),
+                pose: fg::pose_at(self.point(l.located)),
+                size: Some(fg::splat(
+                    self.len(self.opts.event_sizing.diameter(l.magnitude)),
+                )),
+                color: Some(fg::rgba(0.1, 0.85, 0.3, 0.85)),
             });
-            points.push(self.point(l.located));
-            points.push(self.point(l.origin));
+            points.push(self.point3(l.located));
+            points.push(self.point3(l.origin));
         }
         let n = e.spheres.len();
         if n > 0 {
             e.lines.push(LinePrimitive {
-                kind: LineType::LineList,
-                pose: Pose::IDENTITY,
+                r#type: LineType::LineList as i32,
+                pose: fg::pose_identity(),
                 thickness: 2.0,
                 scale_invariant: true,
                 points,
-                color: Color::rgba(0.1, 0.85, 0.3, 1.0),
+                color: Some(fg::rgba(0.1, 0.85, 0.3, 1.0)),
                 colors: Vec::new(),
                 indices: Vec::new(),
             });
@@ -1281,10 +1313,8 @@ impl<W: Write + Seek> McapLogger<W> {
                     l.located[1] - l.origin[1],
                     l.located[2] - l.origin[2],
                 ]);
-                e.metadata.extend([
-                    KeyValuePair::new("event_id", l.id),
-                    KeyValuePair::new("location_error_m", err),
-                ]);
+                e.metadata
+                    .extend([fg::kv("event_id", l.id), fg::kv("location_error_m", err)]);
             }
             self.located_batches += 1;
             self.write_entity(TOPIC_LOCATED, t, e)?;
@@ -1306,7 +1336,7 @@ impl<W: Write + Seek> McapLogger<W> {
         let t = self.time("sensors", sim_t)?;
         let mut e = self.entity(t, "sensors".into(), 0, sim_t);
         let mut bad = 0u64;
-        let color = Color::rgba(0.95, 0.8, 0.1, 1.0);
+        let color = fg::rgba(0.95, 0.8, 0.1, 1.0);
         for s in sensors {
             let nn = fg::norm(s.normal);
             if !(s.position.iter().all(|x| x.is_finite())
@@ -1327,14 +1357,11 @@ impl<W: Write + Seek> McapLogger<W> {
                 s.position[2] - n[2] * 0.2 * d,
             ];
             e.cylinders.push(CylinderPrimitive {
-                pose: Pose {
-                    position: self.point(centre),
-                    orientation: Quaternion::z_onto(n).rounded(6),
-                },
-                size: Vector3::new(self.len(d), self.len(d), self.len(0.4 * d)),
+                pose: fg::pose(self.point(centre), fg::rounded(fg::z_onto(n), 6)),
+                size: Some(fg::v3(self.len(d), self.len(d), self.len(0.4 * d))),
                 bottom_scale: 1.0,
                 top_scale: 1.0,
-                color,
+                color: Some(color),
             });
             let tail = [
                 s.position[0] - n[0] * 2.4 * d,
@@ -1342,22 +1369,19 @@ impl<W: Write + Seek> McapLogger<W> {
                 s.position[2] - n[2] * 2.4 * d,
             ];
             e.arrows.push(ArrowPrimitive {
-                pose: Pose {
-                    position: self.point(tail),
-                    orientation: Quaternion::x_onto(n).rounded(6),
-                },
+                pose: fg::pose(self.point(tail), fg::rounded(fg::x_onto(n), 6)),
                 shaft_length: self.len(1.4 * d),
                 shaft_diameter: self.len(0.15 * d),
                 head_length: self.len(0.6 * d),
                 head_diameter: self.len(0.35 * d),
-                color,
+                color: Some(color),
             });
             e.texts.push(TextPrimitive {
-                pose: Pose::at(self.point(tail)),
+                pose: fg::pose_at(self.point(tail)),
                 billboard: true,
                 font_size: 14.0,
                 scale_invariant: true,
-                color: Color::rgba(1.0, 1.0, 1.0, 1.0),
+                color: Some(fg::rgba(1.0, 1.0, 1.0, 1.0)),
                 text: s.label.clone(),
             });
         }
@@ -1402,17 +1426,15 @@ impl<W: Write + Seek> McapLogger<W> {
         let d = self.len(2.2 * radius);
         for zc in [z_bottom - th / 2.0, z_top + th / 2.0] {
             e.cylinders.push(CylinderPrimitive {
-                pose: Pose::at(self.point([0.0, 0.0, zc])),
-                size: Vector3::new(d, d, self.len(th)),
+                pose: fg::pose_at(self.point([0.0, 0.0, zc])),
+                size: Some(fg::v3(d, d, self.len(th))),
                 bottom_scale: 1.0,
                 top_scale: 1.0,
-                color: Color::rgba(0.55, 0.57, 0.6, 0.6),
+                color: Some(fg::rgba(0.55, 0.57, 0.6, 0.6)),
             });
         }
-        e.metadata.extend([
-            KeyValuePair::new("z_bottom_m", z_bottom),
-            KeyValuePair::new("z_top_m", z_top),
-        ]);
+        e.metadata
+            .extend([fg::kv("z_bottom_m", z_bottom), fg::kv("z_top_m", z_top)]);
         self.write_entity(TOPIC_PLATENS, t, e)
     }
 
@@ -1455,7 +1477,7 @@ impl<W: Write + Seek> McapLogger<W> {
             return Ok(false);
         }
         let mut e = self.entity(t, "membrane".into(), 0, sim_t);
-        let points: Vec<Vector3> = vertices.iter().map(|&v| self.point(v)).collect();
+        let points: Vec<Point3> = vertices.iter().map(|&v| self.point3(v)).collect();
         let indices: Vec<u32> = triangles.iter().flatten().copied().collect();
         if self.opts.membrane_wireframe {
             let mut edges: Vec<(u32, u32)> = triangles
@@ -1466,20 +1488,20 @@ impl<W: Write + Seek> McapLogger<W> {
             edges.sort_unstable();
             edges.dedup();
             e.lines.push(LinePrimitive {
-                kind: LineType::LineList,
-                pose: Pose::IDENTITY,
+                r#type: LineType::LineList as i32,
+                pose: fg::pose_identity(),
                 thickness: 1.0,
                 scale_invariant: true,
                 points: points.clone(),
-                color: Color::rgba(0.75, 0.85, 1.0, 0.5),
+                color: Some(fg::rgba(0.75, 0.85, 1.0, 0.5)),
                 colors: Vec::new(),
                 indices: edges.into_iter().flat_map(|(a, b)| [a, b]).collect(),
             });
         }
         e.triangles.push(TriangleListPrimitive {
-            pose: Pose::IDENTITY,
+            pose: fg::pose_identity(),
             points,
-            color: Color::rgba(0.55, 0.7, 0.95, 0.25),
+            color: Some(fg::rgba(0.55, 0.7, 0.95, 0.25)),
             colors: Vec::new(),
             indices,
         });
@@ -1507,10 +1529,10 @@ impl<W: Write + Seek> McapLogger<W> {
     pub fn log_state(&mut self, sim_t: f64, s: &TestState) -> Result<()> {
         let t = self.time("test state", sim_t)?;
         let mut m = serde_json::Map::new();
-        let ts = Timestamp::from_ns(t);
+        let ts = fg::timestamp(t);
         m.insert(
             "timestamp".into(),
-            serde_json::json!({"sec": ts.sec, "nsec": ts.nsec}),
+            serde_json::json!({"sec": ts.sec(), "nsec": ts.nsec()}),
         );
         m.insert("sim_time_s".into(), sim_t.into());
         m.insert("step".into(), s.step.into());
@@ -1551,42 +1573,47 @@ impl<W: Write + Seek> McapLogger<W> {
     /// A log line on `/log` (stage changes, warnings), prefixed with the simulated time.
     pub fn log_message(&mut self, sim_t: f64, level: LogLevel, text: &str) -> Result<()> {
         let t = self.time("log message", sim_t)?;
-        let msg = fg::Log {
-            timestamp: Timestamp::from_ns(t),
-            level,
+        let msg = Log {
+            timestamp: Some(fg::timestamp(t)),
+            level: level as i32,
             message: format!("[t = {:.4} ms] {text}", sim_t * 1e3),
             name: "demae".into(),
             file: String::new(),
             line: 0,
         };
-        self.write_json(TOPIC_LOG, t, &msg)
+        let bytes = msg.encoded_len().unwrap_or(0);
+        self.log.log_with_time(&msg, t);
+        self.count(TOPIC_LOG, t, bytes);
+        Ok(())
     }
 
     /// Finish on any writer: final crack snapshot (at the latest simulated time seen), summary
-    /// section and footer; gives back the writer.
-    pub fn finish_into_inner(mut self) -> Result<(McapSummary, W)> {
+    /// section and footer; gives back the writer (None for a live-only logger). The channels
+    /// stay in the context (a live client keeps its subscriptions into the next test).
+    pub fn finish_into_inner(mut self) -> Result<(McapSummary, Option<W>)> {
         let last = self.last_sim_t;
         self.flush_cracks(last, true)?;
         self.maybe_snapshot(last, true)?;
         self.log_transform(last)?;
-        let s = self.writer.finish().map_err(|source| McapError::Write {
-            what: "summary and footer".into(),
-            source,
-        })?;
-        let stats = s.stats.unwrap_or_default();
+        let inner = match self.file.take() {
+            Some(f) => Some(f.close().map_err(|source| McapError::Write {
+                what: "summary and footer".into(),
+                source,
+            })?),
+            None => None,
+        };
         let summary = McapSummary {
             path: self.path.clone(),
             file_bytes: None,
-            message_count: stats.message_count,
+            message_count: self.messages.values().sum(),
             messages: std::mem::take(&mut self.messages),
             payload_bytes: std::mem::take(&mut self.payload_bytes),
-            chunk_count: stats.chunk_count,
             log_time_range_ns: self.log_range.unwrap_or((0, 0)),
             skipped: self.skipped,
             final_scene_interval_s: self.particles.interval,
             cracks: self.cracks_all.len() as u64,
         };
-        Ok((summary, self.writer.into_inner()))
+        Ok((summary, inner))
     }
 }
 

@@ -49,7 +49,7 @@ impl DemoCounts {
 }
 
 /// The synthetic run of [`write_demo`], on any logger.
-fn demo_into<W: Write + Seek>(log: &mut McapLogger<W>) -> Result<()> {
+fn demo_into<W: Write + Seek + Send + 'static>(log: &mut McapLogger<W>) -> Result<()> {
     const R: f64 = 0.025;
     const H: f64 = 0.1;
     const N: usize = 400;
