@@ -1,6 +1,7 @@
 //! `demae triaxial`: flags onto the scene, the run layer, and what it prints.
 
 use anyhow::{bail, Context};
+use demae::output::live::{self, LiveServer};
 use demae::run::{run_triaxial, RunEvent, RunOptions};
 use demae::scene::{McapColor, McapSettings, Scene};
 use demae::units::Stress;
@@ -71,6 +72,15 @@ pub struct TriaxialArgs {
     /// sphere's bonds still intact). Default: the scene's.
     #[arg(long, value_parser = ["displacement", "bonded"])]
     pub mcap_color: Option<String>,
+    /// Watch the run in Foxglove as it goes: a Foxglove WebSocket server on ADDR (HOST:PORT,
+    /// default 127.0.0.1:8765; port 0 picks a free one, printed) with the channels of run.mcap.
+    /// Works with or without --mcap. In Foxglove: Open connection → Foxglove WebSocket.
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = demae::output::live::DEFAULT_ADDR)]
+    pub live: Option<String>,
+    /// With --live: hold the first test (after the pack) until a client has subscribed, at most
+    /// SECONDS, so that the viewer sees it from its first frame.
+    #[arg(long, value_name = "SECONDS", requires = "live")]
+    pub live_wait: Option<f64>,
 }
 
 /// The scene with the flags applied.
@@ -140,6 +150,7 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
     };
     let out = a.resume.clone().unwrap_or_else(|| a.out.clone());
     claim_folder(&out, &scene, a.force, a.resume.is_some())?;
+    let live = start_live(a)?;
     let bar = Arc::new(Mutex::new(None::<ProgressBar>));
     let quiet = a.quiet;
     let on_event = {
@@ -155,8 +166,12 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
         stop: Some(graceful_stop()?),
         resume: a.resume.is_some(),
         checkpoint_every,
+        live: live.clone(),
     };
     let results = run_triaxial(&scene, &opts);
+    if let Some(l) = &live {
+        l.stop();
+    }
     if let Some(b) = bar.lock().unwrap_or_else(|e| e.into_inner()).take() {
         b.finish_and_clear();
     }
@@ -166,6 +181,27 @@ pub fn run(a: &TriaxialArgs) -> anyhow::Result<()> {
         eprintln!("report: {}", out.join("report.html").display());
     }
     Ok(())
+}
+
+/// The `--live` server, started before the run (its address printed, whatever `--quiet`).
+fn start_live(a: &TriaxialArgs) -> anyhow::Result<Option<LiveServer>> {
+    let Some(addr) = &a.live else {
+        return Ok(None);
+    };
+    let wait = a.live_wait.map(live::wait_duration).transpose()?;
+    let server = LiveServer::start(addr, wait)?;
+    eprintln!(
+        "live: {} (Foxglove: Open connection → Foxglove WebSocket){}",
+        server.url(),
+        match wait {
+            Some(w) => format!(
+                "; the test waits up to {:.0} s for a client",
+                w.as_secs_f64()
+            ),
+            None => String::new(),
+        }
+    );
+    Ok(Some(server))
 }
 
 fn new_bar(s3: Stress) -> ProgressBar {

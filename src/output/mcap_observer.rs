@@ -1,8 +1,9 @@
 //! The MCAP writer as an observer of the test: a frame of the specimen, the membrane, the platens,
-//! the new cracks and AE events and the test's state at every record of the loading stage.
+//! the new cracks and AE events and the test's state at every record of the loading stage, into
+//! `run.mcap` and/or the live server of `--live` (the same messages to both).
 
+use super::{live::LiveServer, McapOptions, McapSummary, OutputError, ParticleView, TestState};
 use super::{CrackGlyph, EventGlyph, LocatedGlyph, LogLevel, McapError, McapLogger, SensorGlyph};
-use super::{McapOptions, McapSummary, OutputError, ParticleView, TestState};
 use crate::ae::AeEvent;
 use crate::engine::membrane::Membrane;
 use crate::engine::{CrackKind, Engine, Vec3};
@@ -11,10 +12,11 @@ use crate::scene::{McapColor, McapSettings};
 use crate::units::Stress;
 use std::path::{Path, PathBuf};
 
-/// Streams one test into `run.mcap` (written as `run.mcap.partial` until [`McapObserver::finish`]).
+/// Streams one test into `run.mcap` (written as `run.mcap.partial` until
+/// [`McapObserver::finish`]) and/or to the live server.
 pub struct McapObserver {
     logger: McapLogger,
-    path: PathBuf,
+    path: Option<PathBuf>,
     /// Wall time spent logging [s].
     pub wall_time_s: f64,
     error: Option<String>,
@@ -39,9 +41,14 @@ pub struct McapFile {
 }
 
 impl McapObserver {
-    /// Open `path` (as `path.partial`) and log the start of consolidation and the sensors.
+    /// Open `path` (as `path.partial`; None: no file) with `live` (None: no server) as a second
+    /// sink, and log the start of consolidation and the sensors. With `--live-wait`, the first
+    /// test waits here for a client (`stop` ends the wait).
+    #[allow(clippy::too_many_arguments)]
     pub fn create(
-        path: &Path,
+        path: Option<&Path>,
+        live: Option<&LiveServer>,
+        stop: Option<&std::sync::atomic::AtomicUsize>,
         settings: &McapSettings,
         initial: &[Vec3],
         specimen_radius: f64,
@@ -56,7 +63,12 @@ impl McapObserver {
             },
             ..Default::default()
         };
-        let mut logger = McapLogger::create(path.with_extension("mcap.partial"), opts)?;
+        let partial = path.map(|p| p.with_extension("mcap.partial"));
+        let mut logger =
+            McapLogger::create_in(partial.as_deref(), opts, live.map(LiveServer::context))?;
+        if let Some(l) = live {
+            l.wait_for_subscriber(stop);
+        }
         logger.log_message(
             0.0,
             LogLevel::Info,
@@ -67,7 +79,7 @@ impl McapObserver {
         }
         Ok(McapObserver {
             logger,
-            path: path.to_path_buf(),
+            path: path.map(Path::to_path_buf),
             wall_time_s: 0.0,
             error: None,
             pending: Vec::new(),
@@ -217,26 +229,33 @@ impl McapObserver {
         self.logger.log_located(t, glyphs).map(|_| ())
     }
 
-    /// Close the file and give it its final name; an error met while logging is returned here,
-    /// so a file that stopped early is never passed off as complete.
-    pub fn finish(mut self, t: f64, stop_reason: &str) -> Result<McapFile, OutputError> {
+    /// Close the file and give it its final name (None for a live-only observer); an error met
+    /// while logging is returned here, so a file that stopped early is never passed off as
+    /// complete.
+    pub fn finish(mut self, t: f64, stop_reason: &str) -> Result<Option<McapFile>, OutputError> {
         if let Some(message) = self.error.take() {
             return Err(OutputError::Mcap {
-                path: self.path.display().to_string(),
+                path: self
+                    .path
+                    .as_ref()
+                    .map_or("the live server".into(), |p| p.display().to_string()),
                 message,
             });
         }
         self.logger
             .log_message(t, LogLevel::Info, &format!("test ends: {stop_reason}"))?;
         let summary = self.logger.finish()?;
-        let partial = self.path.with_extension("mcap.partial");
-        std::fs::rename(&partial, &self.path).map_err(OutputError::io(&self.path))?;
-        Ok(McapFile {
-            bytes: std::fs::metadata(&self.path).map(|m| m.len()).unwrap_or(0),
-            path: self.path,
+        let Some(path) = self.path else {
+            return Ok(None);
+        };
+        let partial = path.with_extension("mcap.partial");
+        std::fs::rename(&partial, &path).map_err(OutputError::io(&path))?;
+        Ok(Some(McapFile {
+            bytes: std::fs::metadata(&path).map(|m| m.len()).unwrap_or(0),
+            path,
             wall_time_s: self.wall_time_s,
             summary,
-        })
+        }))
     }
 }
 

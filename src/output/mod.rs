@@ -4,7 +4,8 @@
 //! * [`ae_files`] and [`ae_plots`]: the AE catalogue's CSV files and plots;
 //! * [`sensor_files`]: `hits.csv`, `located.csv`, the resolution map (CSV and PNG);
 //! * [`mod@mcap`]: the MCAP logger for Foxglove, with the Foxglove JSON message types in
-//!   [`foxglove`]; see `src/output/FOXGLOVE.md` for how to view a file;
+//!   [`foxglove`] (the official SDK's types) and the `--live` WebSocket server in [`live`]; see
+//!   `src/output/FOXGLOVE.md` for how to view a file or a running test;
 //! * [`files`]: the error type and the atomic write (temporary file in the same folder, renamed).
 //! * [`report`]: `report.md` and the self-contained `report.html` of a run folder (tests against
 //!   the lab, the strength envelope both ways, the plots of all pressures, the paper's values).
@@ -21,6 +22,7 @@ pub mod ae_files;
 pub mod ae_plots;
 pub mod files;
 pub mod foxglove;
+pub mod live;
 pub mod mcap;
 pub mod sensor_files;
 pub mod stream;

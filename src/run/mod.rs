@@ -65,6 +65,9 @@ pub struct RunOptions {
     /// Write a checkpoint of the running test this often (and at a graceful stop, always, when
     /// there is a folder); with `resume`, a test with a checkpoint goes on from it.
     pub checkpoint_every: Option<std::time::Duration>,
+    /// `--live`: every test also logs its Foxglove channels to this WebSocket server (with or
+    /// without an MCAP file).
+    pub live: Option<crate::output::live::LiveServer>,
 }
 
 /// The default size guard: 2,000,000 spheres (the engine's flat arrays, neighbour and bond
@@ -466,7 +469,7 @@ pub fn run_test(
         Some(s) => Some(sensors::load_array(scene, &s.array)?),
         None => None,
     };
-    let mcap = mcap_observer(scene, specimen, s3, dir, array.as_ref())?;
+    let mcap = mcap_observer(scene, specimen, s3, dir, array.as_ref(), opts)?;
     let track_energy = mcap.is_some();
     let stream = match (dir, &resumed) {
         (Some(d), Some(b)) => Some(crate::output::stream::StreamFiles::resume(
@@ -574,7 +577,7 @@ pub fn run_test(
             .map_err(OutputError::from)?;
     }
     let mcap = match mcap {
-        Some(m) => Some(m.finish(end_time, &s.stop_reason)?),
+        Some(m) => m.finish(end_time, &s.stop_reason)?,
         None => None,
     };
     Ok(TestResults {
@@ -586,32 +589,39 @@ pub fn run_test(
     })
 }
 
-/// The MCAP writer the scene asks for (its file in `dir`).
+/// The MCAP writer the scene asks for (its file in `dir`), and/or the live server's logger.
 fn mcap_observer(
     scene: &Scene,
     specimen: &Specimen,
     s3: Stress,
     dir: Option<&Path>,
     array: Option<&crate::sensors::SensorArray>,
+    opts: &RunOptions,
 ) -> Result<Option<McapObserver>, RunError> {
-    match (&scene.output.mcap, dir) {
-        (Some(settings), Some(d)) => {
-            let glyphs = array.map_or_else(Vec::new, sensor_glyphs);
-            Ok(Some(
-                McapObserver::create(
-                    &d.join("run.mcap"),
-                    settings,
-                    &specimen.particles.pos,
-                    scene.radius,
-                    s3,
-                    &glyphs,
-                )
-                .map_err(OutputError::from)?,
-            ))
-        }
-        (Some(_), None) => Err(RunError::McapWithoutFolder),
-        (None, _) => Ok(None),
-    }
+    let path = match (&scene.output.mcap, dir) {
+        (Some(_), Some(d)) => Some(d.join("run.mcap")),
+        (Some(_), None) => return Err(RunError::McapWithoutFolder),
+        (None, _) if opts.live.is_none() => return Ok(None),
+        (None, _) => None,
+    };
+    let settings = scene.output.mcap.unwrap_or(crate::scene::McapSettings {
+        all_particles: false,
+        color: crate::scene::McapColor::Displacement,
+    });
+    let glyphs = array.map_or_else(Vec::new, sensor_glyphs);
+    Ok(Some(
+        McapObserver::create(
+            path.as_deref(),
+            opts.live.as_ref(),
+            opts.stop.as_deref(),
+            &settings,
+            &specimen.particles.pos,
+            scene.radius,
+            s3,
+            &glyphs,
+        )
+        .map_err(OutputError::from)?,
+    ))
 }
 
 /// The AE observer the scene asks for, in the state of the checkpoint `resumed` if there is one.
