@@ -214,14 +214,20 @@ fn a_small_run_writes_an_mcap_that_reads_back() {
     let mut counts = std::collections::BTreeMap::<String, u64>::new();
     for m in mcap::MessageStream::new(&bytes).unwrap() {
         let m = m.unwrap();
-        let v: serde_json::Value = serde_json::from_slice(&m.data).expect("every message is JSON");
-        assert!(v.is_object());
         let schema = m
             .channel
             .schema
             .as_ref()
             .expect("every channel has a schema");
-        assert_eq!(schema.encoding, "jsonschema");
+        // the SDK's well-known schemas in protobuf, our dem.TestState in JSON
+        if m.channel.topic == "/test/state" {
+            assert_eq!(schema.encoding, "jsonschema");
+            let v: serde_json::Value = serde_json::from_slice(&m.data).expect("the state is JSON");
+            assert!(v.is_object());
+        } else {
+            assert_eq!(schema.encoding, "protobuf", "{}", m.channel.topic);
+            assert_eq!(m.channel.message_encoding, "protobuf");
+        }
         *counts.entry(m.channel.topic.clone()).or_default() += 1;
     }
     for topic in [
@@ -277,11 +283,11 @@ fn a_small_run_writes_an_mcap_that_reads_back() {
         if m.channel.topic != "/ae/events" {
             continue;
         }
-        let v: serde_json::Value = serde_json::from_slice(&m.data).unwrap();
-        for e in v["entities"].as_array().unwrap() {
-            for kv in e["metadata"].as_array().unwrap() {
-                if kv["key"] == "event_id" {
-                    assert!(known(kv["value"].as_str().unwrap()), "{kv}");
+        let v = <foxglove::messages::SceneUpdate as foxglove::Decode>::decode(&m.data[..]).unwrap();
+        for e in &v.entities {
+            for kv in &e.metadata {
+                if kv.key == "event_id" {
+                    assert!(known(&kv.value), "{kv:?}");
                     mcap_events += 1;
                 }
             }
