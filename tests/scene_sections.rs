@@ -66,7 +66,7 @@ fn bad_section_values_name_the_key_and_the_value() {
     for (from, to, key, value) in [
         ("gain = 0.3", "gain = 2.0", "servo.gain", "2"),
         (
-            "pressure_ramp_mpa_per_ms = 0 ",
+            "pressure_ramp_mpa_per_ms = 50.0 ",
             "pressure_ramp_mpa_per_ms = -5.0 ",
             "servo.pressure_ramp_mpa_per_ms",
             "-5",
@@ -299,6 +299,8 @@ fn the_main_scene_is_the_table2_scene_calibrated() {
     for k in ["modulus_pa", "stiffness_ratio", "friction"] {
         m["contact"][k] = t["contact"][k].clone();
     }
+    // the calibrated scene applies σ3 at once, as it was calibrated (null: an infinite rate)
+    m["servo"]["pressure_ramp_rate"] = t["servo"]["pressure_ramp_rate"].clone();
     // the AE model's elastic constants: the calibrated specimen's own E and ν
     for k in ["shear_wave_young", "shear_wave_poisson"] {
         m["ae"][k] = t["ae"][k].clone();
