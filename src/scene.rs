@@ -846,7 +846,23 @@ impl Scene {
         cfg.threads = threads;
         cfg.track_energy = track_energy;
         cfg.energy_guard = Some(self.energy_guard);
+        cfg.energy_guard_floor = self.energy_scale();
         cfg
+    }
+
+    /// The energy scale of this scene's tests [J], the energy guard's floor: s²·V/E_c with s the
+    /// larger of the mean bond strength σ̄c and the highest confining pressure (twice the strain
+    /// energy an elastic specimen of the contact modulus holds at that stress all round: the order
+    /// of what a test puts in). Below it the first steps' transients (a pack's contacts let go, a
+    /// pressure applied at once) are not read as a broken balance.
+    pub fn energy_scale(&self) -> f64 {
+        let s = self
+            .confining
+            .iter()
+            .map(|c| c.pa())
+            .fold(self.bond.tensile_strength.0, f64::max);
+        let v = std::f64::consts::PI * self.radius * self.radius * self.height;
+        s * s * v / self.contact.modulus
     }
 
     /// The same scene at another resolution scale (R_min = scene R_min / its scale × `scale`).

@@ -97,7 +97,7 @@ pub struct EngineConfig {
     /// The guard's smallest energy scale [J] ([`EnergyGuard`]): a drift is measured against at
     /// least this, so that the transient of the first steps (a pressure applied at once, whose
     /// work the books' mid-step velocities under-count) is judged against the energy the test
-    /// will put in, not the little passed through so far. The triaxial test sets σ3²·V/E_c.
+    /// will put in, not the little passed through so far. A scene sets [`crate::scene::Scene::energy_scale`].
     pub energy_guard_floor: f64,
     /// Worker threads; None = rayon's default (the number of cores).
     pub threads: Option<usize>,

@@ -506,8 +506,7 @@ pub fn run_test(
     track_energy: bool,
 ) -> Result<TestOutput, EngineError> {
     let t0 = std::time::Instant::now();
-    let mut cfg = scene.engine_config(threads, track_energy);
-    cfg.energy_guard_floor = energy_scale(scene, confining);
+    let cfg = scene.engine_config(threads, track_energy);
     let mut e = Engine::new(particles.clone(), bonds.to_vec(), platens(scene), cfg)?;
     // the membrane, at σ3 before the engine steps it a first time (in add_boundary)
     let mem_id: Option<BoundaryId> = match membrane {
@@ -564,8 +563,7 @@ pub fn resume_test(
     track_energy: bool,
 ) -> Result<TestOutput, EngineError> {
     let t0 = std::time::Instant::now();
-    let mut cfg = scene.engine_config(threads, track_energy);
-    cfg.energy_guard_floor = energy_scale(scene, confining);
+    let cfg = scene.engine_config(threads, track_energy);
     let has_membrane = membrane.is_some();
     let boundaries: Vec<Box<dyn crate::engine::Boundary>> = membrane
         .into_iter()
@@ -811,19 +809,6 @@ fn consolidate(
         go_on
     })?;
     Ok((c, interrupted))
-}
-
-/// The energy scale of a test [J]: σ3²·V/E_c, twice the strain energy an elastic specimen of the
-/// contact modulus holds under σ3 all round (the energy guard's floor); the bond strength σ̄c in
-/// place of σ3 for unconfined compression (the scale of what loading will put in).
-fn energy_scale(scene: &Scene, confining: Stress) -> f64 {
-    let s = if confining.is_zero() {
-        scene.bond.tensile_strength.0
-    } else {
-        confining.pa()
-    };
-    let v = PI * scene.radius * scene.radius * scene.height;
-    s * s * v / scene.contact.modulus
 }
 
 /// The confining pressure of consolidation step `k` (1, 2, ...) [Pa]: rising from 0 at the
