@@ -617,7 +617,9 @@ fn drive(
             )?;
             st.steps_consolidation = c.k;
             st.consolidated_stress = Some((0.5 * (c.sm_b + c.sm_t), c.sm_c));
-            st.converged = c.k < consolidation_steps_allowed(&scene.servo, confining.pa(), e.dt())
+            // converged: the servo's criteria held for hold_steps in a row (not "fewer steps than
+            // allowed": the allowance counts the ramp's steps at the timestep of the moment)
+            st.converged = c.ok_for >= scene.servo.hold_steps
                 && !stopped
                 && c.breach.is_none()
                 && c.flew_apart.is_none();
