@@ -88,7 +88,7 @@ pub struct EngineConfig {
     pub timestep: Timestep,
     /// Verlet skin [m]: pairs with a gap below it are kept in the neighbour list.
     pub skin: f64,
-    /// Keep the energy books (costs a few per cent of a step).
+    /// Keep the energy books (measured: 12 % of a step on one thread, 17 % on two; `demae bench` against `--no-energy`).
     pub track_energy: bool,
     /// With the books kept: stop with [`EngineError::EnergyBalance`] when the balance drifts
     /// from its value after the first step by more than this fraction of the energy that has
