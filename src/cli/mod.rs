@@ -74,7 +74,7 @@ struct BenchArgs {
     /// Speed of each platen [m/s] (fast, so that bonds break within the timed steps).
     #[arg(long, default_value_t = 0.5)]
     platen_velocity_m_s: f64,
-    /// Skip the energy books (they are on in normal runs).
+    /// Skip the energy books (a run keeps them unless its scene says `[engine] energy_books = false`).
     #[arg(long)]
     no_energy: bool,
     /// Seed of the pack and the bond strengths (default: the scene's).
