@@ -102,16 +102,9 @@ pub struct VtkObserver {
 }
 
 impl VtkObserver {
-    /// A new folder `dir/vtk` (created; frame files of an earlier run in it are removed).
-    /// `initial` holds the spheres' positions when the specimen was built; `confined`: the test
-    /// has a membrane.
-    pub fn create(
-        dir: &Path,
-        settings: &VtkSettings,
-        initial: &[Vec3],
-        confined: bool,
-    ) -> Result<VtkObserver, OutputError> {
-        let o = VtkObserver {
+    /// The observer before its first record, its files not touched yet.
+    fn empty(dir: &Path, settings: &VtkSettings, initial: &[Vec3], confined: bool) -> Self {
+        VtkObserver {
             dir: dir.join(FOLDER),
             every: settings.every.max(1),
             confined,
@@ -125,7 +118,19 @@ impl VtkObserver {
             last: None,
             error: None,
             wall_time_s: 0.0,
-        };
+        }
+    }
+
+    /// A new folder `dir/vtk` (created; frame files of an earlier run in it are removed).
+    /// `initial` holds the spheres' positions when the specimen was built; `confined`: the test
+    /// has a membrane.
+    pub fn create(
+        dir: &Path,
+        settings: &VtkSettings,
+        initial: &[Vec3],
+        confined: bool,
+    ) -> Result<VtkObserver, OutputError> {
+        let o = VtkObserver::empty(dir, settings, initial, confined);
         std::fs::create_dir_all(&o.dir).map_err(OutputError::io(&o.dir))?;
         o.remove_frames_from(0)?;
         // an earlier confined test's membrane collection must not outlive it
@@ -152,19 +157,10 @@ impl VtkObserver {
         events: &[u64],
     ) -> Result<Option<VtkObserver>, OutputError> {
         let mut o = VtkObserver {
-            dir: dir.join(FOLDER),
-            every: settings.every.max(1),
-            confined,
-            initial: initial.to_vec(),
-            radius: Vec::new(),
-            triangles: Vec::new(),
             cracks: cracks.to_vec(),
             events: events.iter().map(|&e| e as i32).collect(),
             records: records.len() as u64,
-            frames: Vec::new(),
-            last: None,
-            error: None,
-            wall_time_s: 0.0,
+            ..VtkObserver::empty(dir, settings, initial, confined)
         };
         o.frames = (1..=o.records)
             .filter(|&c| o.due(c))
