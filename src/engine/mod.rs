@@ -737,6 +737,12 @@ impl Engine {
             }
         }
         self.con_csr.rebuild(n, pairs.iter().copied());
+        // broken bonds leave the per-particle lists: they exert nothing (their outputs in both
+        // buffers are zero from the step after the break, when this rebuild can first run) and
+        // the force gather then skips them
+        let intact = self.bonds.iter().enumerate().filter(|(_, b)| !b.broken);
+        self.bond_csr
+            .rebuild_indexed(n, intact.map(|(k, b)| (k as u32, b.i, b.j)));
         self.con_energy.clear();
         self.con_energy
             .resize(pairs.len(), ContactEnergy::default());
@@ -834,9 +840,15 @@ impl Engine {
             .with_min_len(MIN_LEN)
             .map(|(((b, out), flag), en)| {
                 if b.broken {
-                    *out = PairOut::default();
-                    *flag = 0;
-                    *en = 0.0;
+                    // its slots hold what the step of the break left (and stay as they are
+                    // once cleared): written only to clear them, not in every step
+                    if *out != PairOut::default() {
+                        *out = PairOut::default();
+                    }
+                    if *flag != 0 || *en != 0.0 {
+                        *flag = 0;
+                        *en = 0.0;
+                    }
                     return 0;
                 }
                 let (i, j) = (b.i as usize, b.j as usize);

@@ -76,11 +76,20 @@ pub(crate) struct Csr {
 }
 
 impl Csr {
-    /// Rebuild in place, reusing the buffers.
+    /// Rebuild in place, reusing the buffers: pair k of `pairs` is entry k.
     pub fn rebuild(&mut self, n: usize, pairs: impl Iterator<Item = (u32, u32)> + Clone) {
+        self.rebuild_indexed(n, pairs.enumerate().map(|(k, (i, j))| (k as u32, i, j)));
+    }
+    /// Rebuild in place from `(k, i, j)`: entry k for the pair (i, j), in the order given (a
+    /// subset of the pairs leaves the others out).
+    pub fn rebuild_indexed(
+        &mut self,
+        n: usize,
+        pairs: impl Iterator<Item = (u32, u32, u32)> + Clone,
+    ) {
         self.start.clear();
         self.start.resize(n + 1, 0);
-        for (i, j) in pairs.clone() {
+        for (_, i, j) in pairs.clone() {
             self.start[i as usize + 1] += 1;
             self.start[j as usize + 1] += 1;
         }
@@ -92,8 +101,7 @@ impl Csr {
         self.ent.resize(total, 0);
         // second pass: fill using a running cursor kept in a temporary copy of `start`
         let mut cursor: Vec<u32> = self.start[..n].to_vec();
-        for (k, (i, j)) in pairs.enumerate() {
-            let k = k as u32;
+        for (k, i, j) in pairs {
             self.ent[cursor[i as usize] as usize] = k << 1;
             cursor[i as usize] += 1;
             self.ent[cursor[j as usize] as usize] = (k << 1) | 1;
