@@ -133,9 +133,10 @@ pub struct EngineSection {
     pub damping: f64,
     pub timestep_safety: f64,
     pub skin_mm: f64,
-    /// Keep the energy books (and watch their balance) in every run.
+    /// Keep the full energy books (and watch their balance); without them (the default) a
+    /// one-sided guard watches that kinetic + strain energy never exceeds the work put in.
     pub energy_books: bool,
-    /// The balance's limit: drift in % of the energy that has passed through the specimen.
+    /// The guard's limit: unaccounted energy in % of the energy that has passed through the specimen.
     pub energy_guard_pct: f64,
 }
 impl Default for EngineSection {
@@ -144,7 +145,7 @@ impl Default for EngineSection {
             damping: 0.7,
             timestep_safety: 0.8,
             skin_mm: 0.1,
-            energy_books: true,
+            energy_books: false,
             energy_guard_pct: DEFAULT_ENERGY_GUARD_PCT,
         }
     }

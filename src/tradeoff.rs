@@ -183,7 +183,7 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
         });
     }
     // features: the scene as it is (the reference), without AE (and so without sensors), without
-    // sensors, with MCAP, without the energy books (and their balance's watch)
+    // sensors, with MCAP, with the full energy books (and their balance's watch)
     let full = at(base.clone())?;
     let mut no_ae = full.clone();
     no_ae.ae = None;
@@ -195,14 +195,14 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
         all_particles: false,
         color: crate::scene::McapColor::Displacement,
     });
-    let mut no_books = full.clone();
-    no_books.energy_books = false;
+    let mut books = full.clone();
+    books.energy_books = true;
     for (label, s, r) in [
         ("as the scene", full.clone(), true),
         ("no AE, no sensors", no_ae, false),
         ("no sensors", no_sensors, false),
         ("with MCAP", mcap, false),
-        ("no energy books", no_books, false),
+        ("energy books", books, false),
     ] {
         out.push(Setting {
             group: "feature",

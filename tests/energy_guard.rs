@@ -116,3 +116,74 @@ fn the_guard_measures_against_the_energy_that_passed_through() {
     let mut g = EnergyGuard::default();
     assert_eq!(g.watch(&Energy::default(), 0.0).1, 1e-9);
 }
+
+/// The pair of [`pair`] without the books: the one-sided guard alone.
+fn pair_no_books(limit: f64, w_dt: f64) -> Engine {
+    let (e, _) = pair(limit, w_dt);
+    let mut c = e.config().clone();
+    c.track_energy = false;
+    let (mut p, b) = bonded_pair(R, 0.1 * R, 1e6 * T2.sigma_c, 1e6 * T2.cohesion);
+    p.fixed[0] = true;
+    p.vel[1] = e.particles.vel[1];
+    Engine::new(p, b, vec![], c).unwrap()
+}
+
+#[test]
+fn without_the_books_energy_no_force_did_is_caught_at_the_next_check() {
+    // The one-sided guard: every STATE_CHECK_EVERY steps, kinetic + strain must not exceed its
+    // value after the first step plus the work put in (none here: sphere 0 is held still). Its
+    // kinetic energy is that of the half-step velocities, which differs from the conserved one
+    // by O(ω dt) = 2 % of the energy, below the 5 % limit: an undamped pair runs a hundred
+    // checks without an error.
+    let w_dt = 0.02;
+    let mut e = pair_no_books(0.05, w_dt);
+    let checks = 100;
+    e.run(checks * STATE_CHECK_EVERY).unwrap();
+    let d = e.energy_guard().drift_max;
+    assert!(d < 3.0 * w_dt, "excess {d:.3e} of the energy");
+    // the state energy is the books' kinetic and strain terms: the bond's strain equal to the
+    // bit (the same sum), the kinetic energy that of the half-step velocity
+    let state = e.state_energy();
+    let en = e.energy();
+    let ke = 0.5 * e.particles.mass[1] * e.particles.vel[1].norm_squared();
+    assert_eq!(en.kinetic, ke);
+    assert_eq!(state, ke + en.strain_bonds);
+    assert_eq!(en.strain_bonds, e.bonds()[0].strain_energy());
+    // a kick that raises the speed 1.5× puts in about a fifth of the energy: the next check
+    // stops the engine with EnergyExcess, naming the excess, within O(ω dt) of the energy put in
+    let mut e = pair_no_books(0.05, w_dt);
+    e.run(STATE_CHECK_EVERY).unwrap();
+    let m = e.particles.mass[1];
+    let v = e.particles.vel[1];
+    let held = e.state_energy();
+    e.particles.vel[1] = v * 1.5;
+    let put_in = 0.5 * m * v.norm_squared() * (1.5 * 1.5 - 1.0);
+    let mut taken = 0;
+    let r = e.run_with(2 * STATE_CHECK_EVERY, |_| {
+        taken += 1;
+        true
+    });
+    match r {
+        Err(EngineError::EnergyExcess {
+            step,
+            excess_j,
+            pct,
+            limit_pct,
+            ..
+        }) => {
+            assert_eq!(step, 2 * STATE_CHECK_EVERY);
+            assert_eq!(limit_pct, 5.0);
+            assert!(
+                (excess_j - put_in).abs() < 3.0 * w_dt * (held + put_in),
+                "excess {excess_j:.4e} J, put in {put_in:.4e} J"
+            );
+            assert!(pct > 5.0);
+        }
+        other => panic!("expected an energy excess error, got {other:?} after {taken} steps"),
+    }
+    // a kick of 1 % in speed (0.3 % of the energy) passes
+    let mut e = pair_no_books(0.05, w_dt);
+    e.run(STATE_CHECK_EVERY).unwrap();
+    e.particles.vel[1] *= 1.01;
+    e.run(10 * STATE_CHECK_EVERY).unwrap();
+}

@@ -193,6 +193,8 @@ fn summary_without_times(path: &Path) -> serde_json::Value {
     let mut v: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
     v["test"]["wall_time_s"] = serde_json::Value::Null;
+    // where the time went: wall times too (a resumed test counts from where it resumed)
+    v["test"]["time_spent"] = serde_json::Value::Null;
     if v.get("ae").is_some() {
         v["ae"]["wall_time_fraction"] = serde_json::Value::Null;
     }

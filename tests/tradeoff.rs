@@ -40,7 +40,7 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
         .filter(|s| s.group == "feature")
         .map(|s| s.scene.energy_books)
         .collect();
-    assert_eq!(books, [true, true, true, true, false]);
+    assert_eq!(books, [false, false, false, false, true]);
     for s in list.iter().filter(|s| s.group == "timestep") {
         assert_eq!(s.scene.rmin, base.rmin);
         assert_eq!(s.scene.platen_velocity, base.platen_velocity);

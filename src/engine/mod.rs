@@ -66,6 +66,14 @@ pub enum EngineError {
         pct: f64,
         limit_pct: f64,
     },
+    #[error("energy came from nowhere at step {step}: kinetic + strain energy exceeds the work put in since the first step by {excess_j:.3e} J, {pct:.2} % of the energy that has passed through the specimen ({scale_j:.3e} J; the limit is {limit_pct} %): the integration is unstable or a force does work the books do not see")]
+    EnergyExcess {
+        step: u64,
+        excess_j: f64,
+        scale_j: f64,
+        pct: f64,
+        limit_pct: f64,
+    },
     #[error("could not build the thread pool: {0}")]
     ThreadPool(String),
 }
@@ -90,9 +98,13 @@ pub struct EngineConfig {
     pub skin: f64,
     /// Keep the energy books (measured: 12 % of a step on one thread, 17 % on two; `demae bench` against `--no-energy`).
     pub track_energy: bool,
-    /// With the books kept: stop with [`EngineError::EnergyBalance`] when the balance drifts
-    /// from its value after the first step by more than this fraction of the energy that has
-    /// passed through the system ([`EnergyGuard`]). None: no check.
+    /// Stop when energy is not accounted for, beyond this fraction of the energy that has passed
+    /// through the system ([`EnergyGuard`]). With the books kept: [`EngineError::EnergyBalance`]
+    /// when the whole balance drifts from its value after the first step. Without them, a
+    /// one-sided check that costs almost nothing: every [`STATE_CHECK_EVERY`] steps the kinetic
+    /// and strain energy (state functions, summed then) must not exceed their value after the
+    /// first step plus the work put in since (summed every step), [`EngineError::EnergyExcess`];
+    /// dissipation only lowers the left side, so it is a bound, not a balance. None: no check.
     pub energy_guard: Option<f64>,
     /// The guard's smallest energy scale [J] ([`EnergyGuard`]): a drift is measured against at
     /// least this, so that the transient of the first steps (a pressure applied at once, whose
@@ -178,10 +190,30 @@ impl EnergyGuard {
         self.drift_max = self.drift_max.max(rel);
         (drift, scale, rel)
     }
+
+    /// The one-sided watch without the books: `state` the kinetic + strain energy [J] and `work`
+    /// the work put in so far [J]. The reference is state − work at the first call; returns
+    /// (excess [J], scale [J], excess / scale), the excess the growth of state − work beyond it
+    /// (never negative: dissipation lowers it), the scale as in [`EnergyGuard::watch`].
+    pub fn watch_state(&mut self, state: f64, work: f64, floor: f64) -> (f64, f64, f64) {
+        let b = state - work;
+        let r = *self.reference.get_or_insert(b);
+        let scale = work.abs().max(state).max(floor).max(1e-9);
+        let excess = (b - r).max(0.0);
+        let rel = excess / scale;
+        self.drift_max = self.drift_max.max(rel);
+        (excess, scale, rel)
+    }
 }
 
+/// Steps between two checks of the one-sided energy guard (no books: [`EngineConfig::energy_guard`]).
+/// An instability multiplies the kinetic energy every step; a hundred steps is far below the
+/// steps it takes to reach a percent of the energy the test puts in, and the check then costs
+/// one pass over the particles, bonds and contacts per hundred steps.
+pub const STATE_CHECK_EVERY: u64 = 100;
+
 /// Wall time spent in each pass of the step since the engine was built [s]: where the time goes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PhaseTimes {
     pub rebuild: f64,
     pub bonds: f64,
@@ -194,6 +226,16 @@ pub struct PhaseTimes {
 }
 
 impl PhaseTimes {
+    /// The time of all the passes [s].
+    pub fn total(&self) -> f64 {
+        self.rebuild
+            + self.bonds
+            + self.contacts
+            + self.particles
+            + self.cracks_and_walls
+            + self.energy
+            + self.boundaries
+    }
     /// The time spent in each pass since `earlier` was read.
     pub fn since(&self, earlier: &PhaseTimes) -> PhaseTimes {
         PhaseTimes {
@@ -812,6 +854,9 @@ impl Engine {
         lap.to(&mut times.cracks_and_walls);
         if self.config.track_energy {
             self.stage_energy();
+        } else if self.config.energy_guard.is_some() {
+            let [work] = det_sums(&mut self.scratch, &self.pstep, |_, q| [q.w_ext]);
+            self.energy.work_external += work;
         }
         lap.to(&mut times.energy);
         self.time += self.dt;
@@ -917,6 +962,8 @@ impl Engine {
     fn stage_particles(&mut self) {
         let dt = self.dt;
         let track = self.config.track_energy;
+        // the work put in is summed for the books and for the guard without them
+        let work = track || self.config.energy_guard.is_some();
         let cm = self.config.contact;
         let alpha = self.config.damping;
         let nw = self.walls.len();
@@ -993,13 +1040,15 @@ impl Engine {
                     let td = damping_force(&t, w, alpha);
                     let v_new = *v + (f + fd) * (dt / mass[i]);
                     let w_new = *w + (t + td) * (dt / inertia[i]);
-                    if track {
+                    if work {
                         let vm = (*v + v_new) * 0.5;
                         let wm = (*w + w_new) * 0.5;
-                        ps.e_damp = -(fd.dot(&vm) + td.dot(&wm)) * dt;
+                        if track {
+                            ps.e_damp = -(fd.dot(&vm) + td.dot(&wm)) * dt;
+                            ps.ke = 0.5
+                                * (mass[i] * vm.norm_squared() + inertia[i] * wm.norm_squared());
+                        }
                         w_ext += (ext.dot(&vm) + ext_t[i].dot(&wm)) * dt;
-                        ps.ke =
-                            0.5 * (mass[i] * vm.norm_squared() + inertia[i] * wm.norm_squared());
                     }
                     *v = v_new;
                     *w = w_new;
@@ -1096,10 +1145,28 @@ impl Engine {
 
     /// Stage 6b: the energy balance's watch, with the books kept and a limit set.
     fn stage_energy_guard(&mut self) -> Result<(), EngineError> {
-        let (true, Some(limit)) = (self.config.track_energy, self.config.energy_guard) else {
+        let Some(limit) = self.config.energy_guard else {
             return Ok(());
         };
         let floor = self.config.energy_guard_floor;
+        if !self.config.track_energy {
+            if self.steps != 1 && !self.steps.is_multiple_of(STATE_CHECK_EVERY) {
+                return Ok(());
+            }
+            let state = self.state_energy();
+            let work = self.energy.work_external;
+            let (excess, scale, rel) = self.energy_guard.watch_state(state, work, floor);
+            if rel > limit {
+                return Err(EngineError::EnergyExcess {
+                    step: self.steps,
+                    excess_j: excess,
+                    scale_j: scale,
+                    pct: rel * 100.0,
+                    limit_pct: limit * 100.0,
+                });
+            }
+            return Ok(());
+        }
         let (drift, scale, rel) = self.energy_guard.watch(&self.energy, floor);
         if rel > limit {
             return Err(EngineError::EnergyBalance {
@@ -1111,6 +1178,50 @@ impl Engine {
             });
         }
         Ok(())
+    }
+
+    /// Kinetic + strain energy now [J] (bonds, sphere–sphere and sphere–wall contacts), summed
+    /// from the state alone, in a fixed order; the kinetic energy from the half-step velocities.
+    /// The books keep the same terms ([`Engine::energy`]); this costs a pass, so the one-sided
+    /// guard calls it every [`STATE_CHECK_EVERY`] steps. Also fills the books' kinetic and strain
+    /// entries when they are not kept, so that [`Engine::energy`] reports them as of the last check.
+    pub fn state_energy(&mut self) -> f64 {
+        let s = &mut self.scratch;
+        let p = &self.particles;
+        let [ke] = det_sums(s, &p.vel, |i, v| {
+            let w = &p.angvel[i];
+            [0.5 * (p.mass[i] * v.norm_squared() + p.inertia[i] * w.norm_squared())]
+        });
+        let [bonds] = det_sums(s, &self.bonds, |_, b| [b.strain_energy()]);
+        let cm = self.config.contact;
+        let spring = |st: &ContactState, kn: f64| {
+            let ks = kn / cm.stiffness_ratio;
+            st.fn_ * st.fn_ / (2.0 * kn) + st.fs.norm_squared() / (2.0 * ks)
+        };
+        let pairs = &self.con_pair;
+        let [cs] = det_sums(s, &self.con_state, |k, st| {
+            if st.fn_ == 0.0 && st.fs == Vec3::zeros() {
+                return [0.0];
+            }
+            let (i, j) = pairs[k];
+            [spring(
+                st,
+                cm.kn(p.radius[i as usize], p.radius[j as usize]),
+            )]
+        });
+        let nw = self.walls.len().max(1);
+        let [ws] = det_sums(s, &self.wall_state, |k, st| {
+            if st.fn_ == 0.0 && st.fs == Vec3::zeros() {
+                return [0.0];
+            }
+            [spring(st, cm.kn_wall(p.radius[k / nw]))]
+        });
+        if !self.config.track_energy {
+            self.energy.kinetic = ke;
+            self.energy.strain_bonds = bonds;
+            self.energy.strain_contacts = cs + ws;
+        }
+        ke + bonds + cs + ws
     }
 
     /// The energy balance's watch: its reference and the largest drift so far.

@@ -119,39 +119,72 @@ pub struct TestSummary {
     pub spheres_outside: usize,
     #[serde(default)]
     pub breached_at_step: Option<u64>,
-    /// The energy books at the end of the test and the balance's largest drift (null when the
-    /// books were not kept: `[engine] energy_books = false`).
+    /// The energy at the end of the test and the guard's largest excursion: the full books with
+    /// `[engine] energy_books = true`, else the work put in and the state energy of the last check
+    /// (null when no guard watched: no energy was summed).
     #[serde(default)]
     pub energy: Option<EnergySummary>,
+    /// Where this process spent the test's wall time [s] (a resumed test: since it resumed).
+    #[serde(default)]
+    pub time_spent: Option<TimeSpent>,
 }
 
-/// The energy books at the end of a test [J] ([`crate::engine::Energy`]): the work the platens
-/// and the membrane did on the specimen, where it went, and the largest drift of the balance
-/// over the test in % of the energy that had passed through the specimen.
+/// Where a test's wall time went [s]: the engine's passes (the membrane's step among them, as
+/// `boundaries`, and broken down in `membrane`), and the rest (`outside_engine_s`: the procedure's
+/// servo and records, the AE and sensor observers, writing).
+#[derive(Debug, Clone, Copy, Serialize, Deserialize)]
+pub struct TimeSpent {
+    pub engine: crate::engine::PhaseTimes,
+    pub membrane: Option<crate::engine::membrane::MembraneTimes>,
+    pub outside_engine_s: f64,
+}
+
+/// The energy at the end of a test [J] ([`crate::engine::Energy`]): the work the platens and
+/// the membrane did on the specimen and where it is. With the full books (`books: true`): where
+/// it all went and the balance's largest drift over the test in % of the energy that had passed
+/// through the specimen. Without them (the default): the kinetic and strain energy of the
+/// one-sided guard's last check (every [`crate::engine::STATE_CHECK_EVERY`] steps), the
+/// dissipated terms null, and the largest excess of kinetic + strain over the work put in.
 #[derive(Debug, Clone, Copy, Serialize, Deserialize)]
 pub struct EnergySummary {
+    #[serde(default = "yes")]
+    pub books: bool,
     pub work_external_j: f64,
     pub kinetic_j: f64,
     pub strain_contacts_j: f64,
     pub strain_bonds_j: f64,
-    pub dissipated_damping_j: f64,
-    pub dissipated_friction_j: f64,
-    pub released_breakage_j: f64,
-    pub balance_drift_max_pct: f64,
+    pub dissipated_damping_j: Option<f64>,
+    pub dissipated_friction_j: Option<f64>,
+    pub released_breakage_j: Option<f64>,
+    pub balance_drift_max_pct: Option<f64>,
+    #[serde(default)]
+    pub excess_max_pct: Option<f64>,
+}
+
+fn yes() -> bool {
+    true
 }
 
 impl EnergySummary {
     fn of(e: &Engine) -> Option<EnergySummary> {
         let b = e.energy();
-        e.config().track_energy.then(|| EnergySummary {
+        let books = e.config().track_energy;
+        if !books && e.config().energy_guard.is_none() {
+            return None;
+        }
+        let full = |x: f64| books.then_some(x);
+        let watch = e.energy_guard().drift_max * 100.0;
+        Some(EnergySummary {
+            books,
             work_external_j: b.work_external,
             kinetic_j: b.kinetic,
             strain_contacts_j: b.strain_contacts,
             strain_bonds_j: b.strain_bonds,
-            dissipated_damping_j: b.dissipated_damping,
-            dissipated_friction_j: b.dissipated_friction,
-            released_breakage_j: b.released_breakage,
-            balance_drift_max_pct: e.energy_guard().drift_max * 100.0,
+            dissipated_damping_j: full(b.dissipated_damping),
+            dissipated_friction_j: full(b.dissipated_friction),
+            released_breakage_j: full(b.released_breakage),
+            balance_drift_max_pct: full(watch),
+            excess_max_pct: (!books).then_some(watch),
         })
     }
 }
@@ -690,6 +723,11 @@ fn drive(
         spheres_outside: load.breach.map_or(0, |b| b.1),
         breached_at_step: load.breach.map(|b| b.0),
         energy: EnergySummary::of(e),
+        time_spent: Some(TimeSpent {
+            engine: e.phase_times(),
+            membrane: cell.membrane(e).map(Membrane::times),
+            outside_engine_s: t0.elapsed().as_secs_f64() - e.phase_times().total(),
+        }),
     };
     Ok(TestOutput {
         records,
