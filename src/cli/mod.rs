@@ -71,12 +71,21 @@ struct BenchArgs {
     /// Smallest particle radius [mm] (1.0 = the paper's resolution, ~12,000 spheres).
     #[arg(long, default_value_t = 1.0)]
     radius_min_mm: f64,
-    /// Speed of each platen [m/s] (fast, so that bonds break within the timed steps).
+    /// Phases to measure: intact (the platens at the scene's loading velocity: no bond breaks
+    /// in the timed steps) and failure (at --platen-velocity-m-s: thousands break).
+    #[arg(long, value_delimiter = ',', default_value = "intact,failure")]
+    phase: Vec<bench::Phase>,
+    /// Speed of each platen in the failure phase [m/s] (fast, so that bonds break within the timed steps).
     #[arg(long, default_value_t = 0.5)]
     platen_velocity_m_s: f64,
-    /// Skip the energy books (a run keeps them unless its scene says `[engine] energy_books = false`).
+    /// Keep the full energy books, as a scene with `[engine] energy_books = true` does (a run
+    /// without them keeps only the one-sided energy guard, as by default).
     #[arg(long)]
-    no_energy: bool,
+    energy_books: bool,
+    /// Also time the scene's whole test at its first confining pressure (as `demae triaxial`
+    /// runs it, without files) for each thread count: the main job's figure.
+    #[arg(long)]
+    full_run: bool,
     /// Seed of the pack and the bond strengths (default: the scene's).
     #[arg(long)]
     seed: Option<u64>,
@@ -123,6 +132,23 @@ pub fn main() -> i32 {
     }
 }
 
+/// This machine as the bench reports it: the CPU model and the logical CPUs.
+fn machine() -> String {
+    let model = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    format!(
+        "{model}, {} logical CPUs",
+        std::thread::available_parallelism().map_or(0, |n| n.get())
+    )
+}
+
 fn bench(a: BenchArgs) -> anyhow::Result<()> {
     use anyhow::bail;
     if !(a.radius_min_mm > 0.2 && a.radius_min_mm <= 5.0) {
@@ -165,39 +191,69 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             sp.wall_time_s
         );
         println!(
-            "{:>7} {:>9} {:>8} {:>7} {:>10} {:>16} {:>7}",
-            "threads", "particles", "steps", "wall_s", "dt_s", "particle-steps/s", "cracks"
+            "{:>8} {:>7} {:>9} {:>8} {:>7} {:>8} {:>16} {:>7} {:>7}",
+            "phase",
+            "threads",
+            "particles",
+            "steps",
+            "wall_s",
+            "ms/step",
+            "particle-steps/s",
+            "scaling",
+            "cracks"
         );
     }
-    let machine = format!(
-        "{} logical CPUs",
-        std::thread::available_parallelism().map_or(0, |n| n.get())
-    );
-    for &t in &a.threads {
-        let r = bench::run(
-            &scene,
-            &sp,
-            t,
-            a.warmup,
-            a.steps,
-            a.platen_velocity_m_s,
-            !a.no_energy,
-        )?;
+    let machine = machine();
+    let mut one_thread: std::collections::HashMap<String, f64> = Default::default();
+    let mut report = |r: bench::BenchResult| -> anyhow::Result<()> {
+        let base = *one_thread
+            .entry(r.phase.clone())
+            .or_insert(r.particle_steps_per_s / r.threads as f64);
+        let scaling = r.particle_steps_per_s / base;
         if a.json {
             let mut v = serde_json::to_value(&r)?;
             v["machine"] = serde_json::Value::String(machine.clone());
+            v["scaling"] = serde_json::json!(scaling);
             println!("{}", serde_json::to_string(&v)?);
         } else {
             println!(
-                "{:>7} {:>9} {:>8} {:>7.2} {:>10.3e} {:>16.3e} {:>7}",
+                "{:>8} {:>7} {:>9} {:>8} {:>7.2} {:>8.3} {:>16.3e} {:>7.2} {:>7}",
+                r.phase,
                 r.threads,
                 r.particles,
                 r.steps,
                 r.wall_time_s,
-                r.timestep_s,
+                r.ms_per_step,
                 r.particle_steps_per_s,
+                scaling,
                 r.cracks
             );
+        }
+        Ok(())
+    };
+    for &phase in &a.phase {
+        let v = match phase {
+            bench::Phase::Intact => scene.platen_velocity,
+            bench::Phase::Failure => a.platen_velocity_m_s,
+        };
+        for &t in &a.threads {
+            report(bench::run(
+                &scene,
+                &sp,
+                phase,
+                t,
+                a.warmup,
+                a.steps,
+                v,
+                a.energy_books,
+            )?)?;
+        }
+    }
+    if a.full_run {
+        let mut scene = scene.clone();
+        scene.energy_books = a.energy_books;
+        for &t in &a.threads {
+            report(bench::full_run(&scene, &sp, t)?)?;
         }
     }
     Ok(())
