@@ -66,7 +66,7 @@ pub enum EngineError {
         pct: f64,
         limit_pct: f64,
     },
-    #[error("energy came from nowhere at step {step}: kinetic + strain energy exceeds the work put in since the first step by {excess_j:.3e} J, {pct:.2} % of the energy that has passed through the specimen ({scale_j:.3e} J; the limit is {limit_pct} %): the integration is unstable or a force does work the books do not see")]
+    #[error("energy came from nowhere at step {step}: kinetic + strain energy exceeds its value after the first step plus the work put in since by {excess_j:.3e} J, {pct:.2} % of the energy that has passed through the specimen ({scale_j:.3e} J; the limit is {limit_pct} %): the integration is unstable or a force does work the books do not see")]
     EnergyExcess {
         step: u64,
         excess_j: f64,
@@ -96,7 +96,8 @@ pub struct EngineConfig {
     pub timestep: Timestep,
     /// Verlet skin [m]: pairs with a gap below it are kept in the neighbour list.
     pub skin: f64,
-    /// Keep the energy books (measured: 12 % of a step on one thread, 17 % on two; `demae bench` against `--no-energy`).
+    /// Keep the full energy books, summed every step (measured: 10–17 % of a step; `demae bench
+    /// --energy-books` against `demae bench`). Without them the guard is the one-sided one.
     pub track_energy: bool,
     /// Stop when energy is not accounted for, beyond this fraction of the energy that has passed
     /// through the system ([`EnergyGuard`]). With the books kept: [`EngineError::EnergyBalance`]
@@ -1143,7 +1144,9 @@ impl Engine {
         e.dissipated_friction += cf + wfr;
     }
 
-    /// Stage 6b: the energy balance's watch, with the books kept and a limit set.
+    /// Stage 6b: the energy guard, when a limit is set: the books' two-sided balance every step,
+    /// or without the books the one-sided bound every [`STATE_CHECK_EVERY`] steps (and at step 1,
+    /// its reference).
     fn stage_energy_guard(&mut self) -> Result<(), EngineError> {
         let Some(limit) = self.config.energy_guard else {
             return Ok(());
