@@ -2,6 +2,7 @@
 //! `apply` on a scene, and on a tiny DEM scene: resume without re-running, emit → run → collect
 //! giving the rows an in-process calibration gives, the calibrated scene reading back with the
 //! input's comments.
+mod common;
 use demae::calibrate::{
     apply, design, driver, solve, Method, Params, Point, Residuals, Start, Tolerances, Vector, M,
 };
@@ -247,11 +248,7 @@ fn tmp(name: &str) -> PathBuf {
 /// φ24×40 mm, R_min 1.5 mm (~250 spheres), 0.4 % strain limit, and a made-up two-pressure lab
 /// file (0 and 2 MPa: the unconfined test builds no membrane, so it is quick).
 fn tiny_scene(dir: &Path) -> PathBuf {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+    let text = common::small_specimen_text()
         .replace("record_every = 50", "record_every = 20")
         .replace("strain_limit = 0.02 ", "strain_limit = 0.004")
         .replace(

@@ -1,5 +1,6 @@
 //! The `demae triaxial` command end to end on a small, coarse specimen: outputs written and
 //! well-formed, bad inputs refused with a message naming the field and the value.
+mod common;
 use std::path::PathBuf;
 use std::process::Command;
 
@@ -33,11 +34,7 @@ fn run_small(d: &std::path::Path, scene: &std::path::Path, out: &std::path::Path
 
 /// A small scene: φ24×40 mm, R_min 1.5 mm (~250 spheres).
 fn small_scene(dir: &std::path::Path) -> PathBuf {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+    let text = common::small_specimen_text()
         .replace("record_every = 50", "record_every = 20")
         .replace(
             "results_csv = \"argillaceous-sandstone.lab.csv\"",

@@ -1,6 +1,7 @@
 //! The run report: a small two-pressure run writes report.md and a self-contained report.html
 //! at its end; the envelope numbers are those of `analysis::envelope` on the tests' summaries;
 //! `demae report` on a folder that is not a run fails naming it.
+mod common;
 use demae::analysis::envelope::envelopes;
 use demae::output::report::{envelope_cells, write_report};
 use demae::run::{run_triaxial, RunOptions};
@@ -12,12 +13,7 @@ const SCENE: &str = "specimens/argillaceous-sandstone-table2.toml";
 
 /// φ24×40 mm, R_min 1.5 mm (~250 spheres), a short loading, no sensor layer.
 fn small_scene() -> Scene {
-    let t = std::fs::read_to_string(SCENE)
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
-        .replace("strain_limit = 0.02", "strain_limit = 0.004");
+    let t = common::small_specimen_text().replace("strain_limit = 0.02", "strain_limit = 0.004");
     let mut s = Scene::from_toml(&t, SCENE).unwrap();
     s.confining = vec![Stress::from_mpa(0.5), Stress::from_mpa(2.0)];
     s.sensors = None;

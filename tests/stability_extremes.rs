@@ -7,6 +7,7 @@
 //! the membrane 10⁻⁶ as stiff is pushed through the surface spheres as the pressure rises and
 //! turns inside out (the error says so), one as stiff as the rock carries the pressure itself and
 //! consolidation does not converge (the error says so); both radius ratios give results.
+mod common;
 use demae::run::{run_triaxial, RunError, RunOptions};
 use demae::scene::Scene;
 use demae::units::Stress;
@@ -17,12 +18,7 @@ const SCENE: &str = concat!(
 );
 
 fn small(extra: &[(&str, &str)]) -> Scene {
-    let mut t = std::fs::read_to_string(SCENE)
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
-        .replace("record_every = 50", "record_every = 20");
+    let mut t = common::small_specimen_text().replace("record_every = 50", "record_every = 20");
     for (a, b) in extra {
         assert!(t.contains(a), "{a}");
         t = t.replace(a, b);

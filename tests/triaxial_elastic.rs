@@ -2,17 +2,14 @@
 //! raising the isotropic pressure from p_a to p_b shrinks it by the volumetric strain
 //! (p_b − p_a)/K, with K = E/(3(1 − 2ν)) from the E and ν the same specimen shows in axial
 //! loading at p_a. Also: the confining stress the membrane transmits matches the target.
+mod common;
 use demae::procedure::triaxial::TestOutput;
 use demae::run::{build_specimen, run_test, RunOptions};
 use demae::scene::Scene;
 use demae::units::Stress;
 
 fn small_elastic_scene() -> Scene {
-    let text = std::fs::read_to_string("specimens/argillaceous-sandstone-table2.toml")
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+    let text = common::small_specimen_text()
         .replace(
             "tensile_strength_mean_mpa = 14.7",
             "tensile_strength_mean_mpa = 1e6",

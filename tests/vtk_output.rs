@@ -5,6 +5,7 @@
 //! broken bonds the bonded fractions imply twice the cracks, the cracks those of cracks.csv with
 //! their AE events, the membrane triangles; a stopped test resumed to the same files; errors that
 //! name the file, the key or the flag.
+mod common;
 use demae::output::vtk::{frame_file, frame_index, COLLECTION, FOLDER, PARTS};
 use demae::run::{run_triaxial, RunEvent, RunOptions, RunResults};
 use demae::scene::{Scene, VtkSettings};
@@ -21,12 +22,7 @@ const EVERY: u64 = 4;
 /// φ24×40 mm, R_min 1.5 mm (~250 spheres), a record every 20 steps, σ3 = 2 MPa, the AE model
 /// without the sensor layer, a ParaView frame every `EVERY` records.
 fn small_scene() -> Scene {
-    let t = std::fs::read_to_string(SCENE)
-        .unwrap()
-        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
-        .replace("height_mm = 100.0", "height_mm = 40.0")
-        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
-        .replace("record_every = 50", "record_every = 20");
+    let t = common::small_specimen_text().replace("record_every = 50", "record_every = 20");
     let mut s = Scene::from_toml(&t, SCENE).unwrap();
     s.confining = vec![Stress::from_mpa(2.0)];
     s.sensors = None;

@@ -72,3 +72,17 @@ pub fn config(damping: f64, ts: Timestep) -> EngineConfig {
     c.threads = Some(1);
     c
 }
+
+/// The Table 2 specimen file's text made small for the run tests: φ24×40 mm, R_min 1.5 mm
+/// (~250 spheres); each test makes its own further changes to it.
+pub fn small_specimen_text() -> String {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/specimens/argillaceous-sandstone-table2.toml"
+    );
+    std::fs::read_to_string(path)
+        .expect("the specimen file")
+        .replace("diameter_mm = 50.0", "diameter_mm = 24.0")
+        .replace("height_mm = 100.0", "height_mm = 40.0")
+        .replace("radius_min_mm = 1.0 ", "radius_min_mm = 1.5 ")
+}
