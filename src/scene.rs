@@ -164,6 +164,8 @@ pub struct CellSection {
     pub membrane_contact_modulus_gpa: f64,
     /// Edge of the membrane's triangles [mm]; default the mean sphere diameter.
     pub membrane_facet_mm: Option<f64>,
+    /// What holds σ3 on the specimen's side: "membrane" or "rigid_wall" ([`Lateral`]).
+    pub lateral: String,
 }
 impl Default for CellSection {
     fn default() -> Self {
@@ -173,6 +175,7 @@ impl Default for CellSection {
             membrane_thickness_mm: 0.5,
             membrane_contact_modulus_gpa: 1.0,
             membrane_facet_mm: None,
+            lateral: "membrane".into(),
         }
     }
 }
@@ -372,7 +375,7 @@ pub struct ServoSettings {
     /// (a ramp, not a shock: a step of pressure sends a stress wave through the specimen);
     /// infinite (the scene's `pressure_ramp_mpa_per_ms = 0`): σ3 at once from the first step.
     pub pressure_ramp_rate: f64,
-    /// The post-peak stop rule applies once q has passed this.
+    /// The post-peak stop rule applies once q has passed this (and a tenth of σ3).
     pub peak_min: Stress,
     /// ... and this many records have passed since the peak.
     pub post_peak_records: usize,
@@ -480,6 +483,42 @@ impl std::str::FromStr for McapColor {
     }
 }
 
+/// What applies the confining pressure on the specimen's side (at σ3 > 0; an unconfined test
+/// has neither).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Lateral {
+    /// The flexible membrane ([`crate::engine::membrane`]): the pressure on a triangulated
+    /// rubber sleeve that follows the specimen's bulging.
+    Membrane,
+    /// A rigid, frictionless cylinder whose radius a servo moves to hold σ3 (PFC's classic
+    /// triaxial cell): no bulging, but it cannot be pushed through at any pressure.
+    RigidWall,
+}
+
+impl Lateral {
+    pub fn is_membrane(&self) -> bool {
+        *self == Lateral::Membrane
+    }
+    pub fn name(self) -> &'static str {
+        match self {
+            Lateral::Membrane => "membrane",
+            Lateral::RigidWall => "rigid_wall",
+        }
+    }
+}
+
+impl std::str::FromStr for Lateral {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "membrane" => Ok(Lateral::Membrane),
+            "rigid_wall" => Ok(Lateral::RigidWall),
+            _ => Err("must be \"membrane\" or \"rigid_wall\"".into()),
+        }
+    }
+}
+
 /// A validated scene in SI units.
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct Scene {
@@ -520,6 +559,11 @@ pub struct Scene {
     /// Edge of the membrane's triangles [m]; None: the mean sphere diameter (it follows the
     /// resolution).
     pub membrane_facet: Option<f64>,
+    /// What holds σ3 on the specimen's side (`[cell] lateral`). Left out of the scene's
+    /// encoding when it is the membrane, so that a scene's hash (its checkpoints) is the one it
+    /// had before the key existed.
+    #[serde(skip_serializing_if = "Lateral::is_membrane")]
+    pub lateral: Lateral,
     pub confining: Vec<Stress>,
     pub platen_velocity: f64,
     pub stop_fraction: f64,
@@ -818,6 +862,9 @@ impl Scene {
                 f.cell.membrane_contact_modulus_gpa,
             )? * 1e9,
             membrane_facet: membrane_facet(f.cell.membrane_facet_mm, d, path)?,
+            lateral: f.cell.lateral.parse().map_err(|why: String| {
+                invalid(path, "cell.lateral", format!("{:?}", f.cell.lateral), &why)
+            })?,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,

@@ -26,3 +26,29 @@ fn membrane_contact_modulus_is_read_defaulted_and_validated() {
         assert!(err.contains("cell.membrane_contact_modulus_gpa"), "{err}");
     }
 }
+
+/// `[cell] lateral`: "membrane" when absent, "rigid_wall" read, anything else refused with the
+/// key and the value; the membrane is left out of the scene's encoding (a scene's hash, and so
+/// its checkpoints, is the one it had before the key existed), the rigid wall is in it.
+#[test]
+fn lateral_is_read_defaulted_and_validated() {
+    use demae::scene::Lateral;
+    let key = "membrane_contact_modulus_gpa = 1.0";
+    let s = Scene::from_toml(SPECIMEN, "specimens/s.toml").unwrap();
+    assert_eq!(s.lateral, Lateral::Membrane);
+    assert!(!serde_json::to_string(&s).unwrap().contains("lateral"));
+    let text = SPECIMEN.replace(key, &format!("{key}\nlateral = \"rigid_wall\""));
+    let s = Scene::from_toml(&text, "specimens/s.toml").unwrap();
+    assert_eq!(s.lateral, Lateral::RigidWall);
+    assert!(serde_json::to_string(&s)
+        .unwrap()
+        .contains("\"lateral\":\"rigid_wall\""));
+    let text = SPECIMEN.replace(key, &format!("{key}\nlateral = \"rubber\""));
+    let err = Scene::from_toml(&text, "specimens/s.toml")
+        .expect_err("rubber")
+        .to_string();
+    assert!(
+        err.contains("cell.lateral") && err.contains("rubber"),
+        "{err}"
+    );
+}

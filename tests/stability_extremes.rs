@@ -116,3 +116,53 @@ fn confining_pressures_from_0_to_100_mpa_give_a_result_or_say_why_not() {
         }
     }
 }
+
+/// The rigid lateral wall (`[cell] lateral = "rigid_wall"`) holds what the membrane cannot: at
+/// σ3 = 30 and 100 MPa on the same coarse specimen, consolidation converges, no sphere is ever
+/// outside the wall, the wall's servo holds σ3 through loading within 5 % (the servo's gain rule
+/// lags the lateral expansion by a few steps when the specimen fails), and the strength grows with
+/// the confinement, as a frictional material's must.
+#[test]
+fn the_rigid_lateral_wall_holds_30_and_100_mpa() {
+    let mut scene = small(&[]);
+    scene.lateral = demae::scene::Lateral::RigidWall;
+    let mut last = outcome(&scene, 0.0).expect("unconfined");
+    for s3 in [30.0, 100.0] {
+        let mut sc = scene.clone();
+        sc.confining = vec![Stress::from_mpa(s3)];
+        let opts = RunOptions {
+            cache: Some(std::env::temp_dir().join("demae-test-packs")),
+            ..Default::default()
+        };
+        let r = run_triaxial(&sc, &opts).unwrap_or_else(|e| panic!("σ3 = {s3} MPa: {e}"));
+        let s = &r.tests[0].output.summary;
+        println!(
+            "σ3 = {s3} MPa: q_peak {:.1} MPa at strain {:.4}, lateral stress within {:.2} %, {}",
+            s.peak_deviatoric_mpa,
+            s.axial_strain_at_peak,
+            s.confining_max_deviation_pct.unwrap(),
+            s.stop_reason
+        );
+        assert!(s.consolidation_converged, "σ3 = {s3}: {s:?}");
+        assert_eq!((s.spheres_outside, s.breached_at_step), (0, None));
+        let held = s.consolidated_membrane_mpa.unwrap();
+        assert!(
+            (held / s3 - 1.0).abs() < sc.servo.membrane_tolerance,
+            "{held}"
+        );
+        assert!(s.confining_max_deviation_pct.unwrap() < 5.0, "{s:?}");
+        // every record's lateral stress, not only the worst one the summary keeps
+        for rec in &r.tests[0].output.records {
+            assert!(
+                (rec.confining_stress_mpa / s3 - 1.0).abs() < 0.05,
+                "{rec:?}"
+            );
+        }
+        assert!(
+            s.peak_deviatoric_mpa > last,
+            "σ3 = {s3}: {} ≤ {last}",
+            s.peak_deviatoric_mpa
+        );
+        last = s.peak_deviatoric_mpa;
+    }
+}

@@ -30,6 +30,11 @@ pub struct TriaxialArgs {
     /// calibration holds at its own resolution only.
     #[arg(long, value_parser = ["fast", "paper", "balanced", "fine"])]
     pub preset: Option<String>,
+    /// What holds σ3 on the specimen's side (overrides the scene's `[cell] lateral`): the
+    /// flexible `membrane`, or a servo-controlled `rigid_wall` (PFC's classic cell: no bulging,
+    /// but it holds any pressure; the membrane is pushed through the spheres above ~25 MPa).
+    #[arg(long, value_parser = ["membrane", "rigid_wall"])]
+    pub lateral: Option<String>,
     /// Worker threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -116,6 +121,9 @@ fn scene_for(a: &TriaxialArgs) -> anyhow::Result<Scene> {
             bail!("--confining-mpa = {c:?}: each pressure must be zero or positive");
         }
         scene.confining = c.iter().map(|&p| Stress::from_mpa(p)).collect();
+    }
+    if let Some(l) = &a.lateral {
+        scene.lateral = l.parse().map_err(|e| anyhow::anyhow!("--lateral: {e}"))?;
     }
     if a.no_ae {
         scene.ae = None;

@@ -101,7 +101,8 @@ pub struct TestSummary {
     pub interrupted_stage: Option<String>,
     pub consolidation_converged: bool,
     /// At the end of consolidation: the mean platen stress and the membrane's transmitted stress
-    /// [MPa] (smoothed as the servo sees them; null without a membrane).
+    /// (with `[cell] lateral = "rigid_wall"`: the stress on the lateral wall) [MPa] (smoothed as
+    /// the servo sees them; null unconfined).
     #[serde(default)]
     pub consolidated_platen_mpa: Option<f64>,
     #[serde(default)]
@@ -250,21 +251,46 @@ const PROGRESS_EVERY: u64 = 200;
 const DEBUG_EVERY: u64 = 2000;
 /// Records between two progress reports of loading.
 const PROGRESS_RECORDS: usize = 20;
+/// The post-peak stop rule applies once q has passed this fraction of σ3 (and the servo's
+/// `peak_min`).
+const PEAK_MIN_OF_CONFINING: f64 = 0.1;
 /// Loading steps allowed beyond those the strain limit needs (× the servo's margin).
 const LOADING_EXTRA_STEPS: u64 = 1000;
 
+/// What holds σ3 on the side of a test: given to [`run_test`].
+pub enum Confinement {
+    /// Unconfined compression (σ3 = 0).
+    None,
+    /// The flexible membrane, at σ3.
+    Membrane(Box<Membrane>),
+    /// A rigid, frictionless cylinder of the specimen's radius, servo-controlled to σ3.
+    RigidWall,
+}
+
+/// The confinement in the engine: the membrane (a boundary) or the rigid wall (the engine's
+/// third wall), if any.
+#[derive(Debug, Clone, Copy)]
+enum Side {
+    None,
+    Membrane(BoundaryId),
+    Wall(usize),
+}
+
+/// The index of the rigid lateral wall among the engine's walls (after the two platens).
+const LATERAL_WALL: usize = 2;
+
 /// The cell around the engine: platen area, the platens' contact stiffness for the servo, the
-/// lateral-surface spheres and the membrane, if any.
+/// lateral-surface spheres and the confinement.
 struct Cell {
     area: f64,
     kn_wall: f64,
     /// Spheres on the lateral surface (their envelope is the radius free of membrane penetration).
     surface: Vec<usize>,
-    membrane: Option<BoundaryId>,
+    side: Side,
 }
 
 impl Cell {
-    fn new(scene: &Scene, particles: &Particles, membrane: Option<BoundaryId>) -> Cell {
+    fn new(scene: &Scene, particles: &Particles, side: Side) -> Cell {
         let rmax = scene.rmin * scene.ratio;
         let surface = (0..particles.len())
             .filter(|&i| {
@@ -276,11 +302,75 @@ impl Cell {
             area: PI * scene.radius * scene.radius,
             kn_wall: scene.contact.kn_wall(0.5 * (scene.rmin + rmax)),
             surface,
-            membrane,
+            side,
         }
     }
     fn membrane<'e>(&self, e: &'e Engine) -> Option<&'e Membrane> {
-        self.membrane.and_then(|id| e.boundary::<Membrane>(id))
+        match self.side {
+            Side::Membrane(id) => e.boundary::<Membrane>(id),
+            _ => None,
+        }
+    }
+    fn has_confinement(&self) -> bool {
+        !matches!(self.side, Side::None)
+    }
+    /// The rigid lateral wall's radius [m] and the stress on it [Pa]: its outward radial force
+    /// over its area between the platens, 2πR·h.
+    fn wall_state(e: &Engine, w: usize) -> (f64, f64) {
+        let wall = &e.walls()[w];
+        let r = match wall.shape {
+            crate::engine::WallShape::Cylinder { radius, .. } => radius,
+            crate::engine::WallShape::Plane { .. } => f64::NAN,
+        };
+        let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        (r, wall.radial_force / (2.0 * PI * r * h))
+    }
+    /// The confinement's stress on the specimen now [Pa] (the membrane's transmitted stress, the
+    /// lateral wall's), its mean radius [m] and the volume it encloses [m³]; None unconfined.
+    fn lateral(&self, e: &Engine) -> Option<(f64, f64, f64)> {
+        match self.side {
+            Side::None => None,
+            Side::Membrane(id) => e
+                .boundary::<Membrane>(id)
+                .map(|m| (m.transmitted_stress(), m.mean_radius(), m.enclosed_volume())),
+            Side::Wall(w) => {
+                let (r, s) = Cell::wall_state(e, w);
+                let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+                Some((s, r, PI * r * r * h))
+            }
+        }
+    }
+    /// Spheres outside the confinement: centres beyond the membrane's surface, or beyond the
+    /// rigid wall.
+    fn outside(&self, e: &Engine) -> usize {
+        match self.side {
+            Side::None => 0,
+            Side::Membrane(_) => self
+                .membrane(e)
+                .map_or(0, |m| m.spheres_outside(&e.particles)),
+            Side::Wall(w) => {
+                let (r, _) = Cell::wall_state(e, w);
+                e.particles
+                    .pos
+                    .iter()
+                    .filter(|x| x.x * x.x + x.y * x.y > r * r)
+                    .count()
+            }
+        }
+    }
+    /// The lateral wall's servo (if the test has one): its radius moves so that the stress on
+    /// it approaches `target`, with the platens' gain rule (PFC's): v = G·(σ − σ_target),
+    /// G = gain·A/(n_c·k_n·dt), A = 2πR·h, clamped to the servo's largest velocity.
+    fn servo_wall(&self, e: &mut Engine, target: f64, servo: &ServoSettings) {
+        let Side::Wall(w) = self.side else {
+            return;
+        };
+        let (r, s) = Cell::wall_state(e, w);
+        let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let nc = e.walls()[w].contacts.max(servo.min_wall_contacts) as f64;
+        let gain = servo.gain * 2.0 * PI * r * h / (nc * self.kn_wall * e.dt());
+        e.walls_mut()[w].radial_velocity =
+            (gain * (s - target)).clamp(-servo.max_velocity, servo.max_velocity);
     }
     fn z_of(e: &Engine, k: usize) -> f64 {
         e.walls()[k].plane_z().unwrap_or(0.0)
@@ -436,7 +526,7 @@ impl Loading {
             records: Vec::new(),
             peak: (0.0, 0.0, 0),
             stop_reason: String::from("step limit"),
-            confining_dev: cell.membrane.map(|_| 0.0),
+            confining_dev: cell.has_confinement().then_some(0.0),
             h0,
             v0,
             r_surface0,
@@ -452,8 +542,8 @@ impl Loading {
     fn geometry(e: &Engine, cell: &Cell) -> (f64, f64, f64, f64) {
         let h0 = Cell::z_of(e, 1) - Cell::z_of(e, 0);
         let r_surface0 = cell.surface_radius(e);
-        let (r0, v0) = match cell.membrane(e) {
-            Some(c) => (c.mean_radius(), c.enclosed_volume()),
+        let (r0, v0) = match cell.lateral(e) {
+            Some((_, r, v)) => (r, v),
             None => (r_surface0, PI * r_surface0 * r_surface0 * h0),
         };
         (h0, r_surface0, r0, v0)
@@ -505,9 +595,9 @@ fn breached(step: u64, n: usize) -> String {
     format!("membrane breached: {n} spheres outside the cell at step {step}")
 }
 
-/// Spheres outside the membrane now, if any: (step, count).
+/// Spheres outside the confinement now, if any: (step, count).
 fn breach(e: &Engine, cell: &Cell) -> Option<(u64, usize)> {
-    let n = cell.membrane(e)?.spheres_outside(&e.particles);
+    let n = cell.outside(e);
     (n > 0).then(|| (e.steps(), n))
 }
 
@@ -524,15 +614,16 @@ fn step_end(observer: &mut dyn Observer, e: &Engine, state: impl FnOnce() -> Tes
     true
 }
 
-/// Run one triaxial (σ3 > 0, with `membrane`, stepped by the engine as a boundary whose bottom
-/// and top walls are the platens 0 and 1) or unconfined (σ3 = 0, none) test.
+/// Run one triaxial (σ3 > 0, with a membrane, stepped by the engine as a boundary whose bottom
+/// and top walls are the platens 0 and 1, or a rigid lateral wall, the engine's wall 2) or
+/// unconfined (σ3 = 0, no confinement) test.
 #[allow(clippy::too_many_arguments)]
 pub fn run_test(
     scene: &Scene,
     particles: &Particles,
     bonds: &[Bond],
     confining: Stress,
-    membrane: Option<Membrane>,
+    confinement: Confinement,
     threads: Option<usize>,
     progress: Progress,
     observer: &mut dyn Observer,
@@ -540,28 +631,30 @@ pub fn run_test(
 ) -> Result<TestOutput, EngineError> {
     let t0 = std::time::Instant::now();
     let cfg = scene.engine_config(threads, track_energy);
-    let mut e = Engine::new(particles.clone(), bonds.to_vec(), platens(scene), cfg)?;
+    let mut walls = platens(scene);
+    if matches!(confinement, Confinement::RigidWall) {
+        walls.push(Wall::cylinder(0.0, 0.0, scene.radius, 0.0));
+    }
+    let mut e = Engine::new(particles.clone(), bonds.to_vec(), walls, cfg)?;
     // the membrane, at σ3 before the engine steps it a first time (in add_boundary)
-    let mem_id: Option<BoundaryId> = match membrane {
-        Some(mut m) => {
+    let side = match confinement {
+        Confinement::Membrane(mut m) => {
             // the first step's pressure: the ramp's first value ([`ramp_pressure`])
             let dt = e.dt();
             m.set_pressure(ramp_pressure(&scene.servo, confining.pa(), dt, 1));
-            Some(e.add_boundary(Box::new(m))?)
+            Side::Membrane(e.add_boundary(m)?)
         }
-        None => None,
+        Confinement::RigidWall => Side::Wall(LATERAL_WALL),
+        Confinement::None => Side::None,
     };
-    let cell = Cell::new(scene, particles, mem_id);
-    let stage = match mem_id {
-        Some(id) => {
-            let c = e.boundary::<Membrane>(id).expect("the membrane just added");
-            Stage::Consolidation(Consolidation {
-                sm_c_lag: c.transmitted_stress(),
-                vol_ref: c.enclosed_volume(),
-                vol0: c.enclosed_volume(),
-                ..Consolidation::default()
-            })
-        }
+    let cell = Cell::new(scene, particles, side);
+    let stage = match cell.lateral(&e) {
+        Some((s, _, v)) => Stage::Consolidation(Consolidation {
+            sm_c_lag: s,
+            vol_ref: v,
+            vol0: v,
+            ..Consolidation::default()
+        }),
         None => Stage::Loading(Loading::start(&mut e, &cell, scene)),
     };
     let state = TestState {
@@ -569,7 +662,7 @@ pub fn run_test(
         cracks: Cracks::default(),
         steps_consolidation: 0,
         consolidated_stress: None,
-        converged: mem_id.is_none(),
+        converged: !cell.has_confinement(),
         wall_time_before_s: 0.0,
     };
     drive(
@@ -610,8 +703,15 @@ pub fn resume_test(
             why: "not the specimen's particle count: a checkpoint of another specimen",
         });
     }
-    let mem_id = has_membrane.then_some(BoundaryId(0));
-    let cell = Cell::new(scene, particles, mem_id);
+    // the rigid lateral wall is in the snapshot's walls, after the platens
+    let side = if has_membrane {
+        Side::Membrane(BoundaryId(0))
+    } else if e.walls().len() > LATERAL_WALL {
+        Side::Wall(LATERAL_WALL)
+    } else {
+        Side::None
+    };
+    let cell = Cell::new(scene, particles, side);
     drive(
         scene, &mut e, &cell, confining, state, observer, progress, t0,
     )
@@ -767,19 +867,25 @@ fn consolidate(
         // the pressure ramp: this step's target, and the membrane's pressure for the next step
         let dt = e.dt();
         let target = ramp_pressure(servo, confining, dt, k);
-        if let Some(m) = cell.membrane.and_then(|id| e.boundary_mut::<Membrane>(id)) {
-            m.set_pressure(ramp_pressure(servo, confining, dt, k + 1));
+        if let Side::Membrane(id) = cell.side {
+            if let Some(m) = e.boundary_mut::<Membrane>(id) {
+                m.set_pressure(ramp_pressure(servo, confining, dt, k + 1));
+            }
         }
         let (sb, st) = cell.platen_stress(e);
         c.sm_b += (sb - c.sm_b) * a;
         c.sm_t += (st - c.sm_t) * a;
         // the engine steps the membrane at the end of each step, for the next one: after step
         // k it transmits the stress of step k + 1; the platen stresses are those of step k, so
-        // the membrane's stress of step k is the one it had before
-        let mem = cell.membrane(e).expect("a membrane");
+        // the membrane's stress of step k is the one it had before. The rigid wall's stress is
+        // that of step k, as the platens'.
+        let (s_lat, _, v_now) = cell.lateral(e).expect("a confinement");
+        if let Side::Wall(_) = cell.side {
+            c.sm_c_lag = s_lat;
+        }
         c.sm_c += (c.sm_c_lag - c.sm_c) * a;
-        c.sm_c_lag = mem.transmitted_stress();
-        let v_now = mem.enclosed_volume();
+        c.sm_c_lag = s_lat;
+        cell.servo_wall(e, target, servo);
         // servo: move each platen so that its stress approaches σ3 (the ramp's value)
         for (w, s, sign) in [(0usize, sb, 1.0), (1usize, st, -1.0)] {
             let nc = e.walls()[w].contacts.max(servo.min_wall_contacts) as f64;
@@ -890,6 +996,7 @@ fn load(
         let strain = (l.h0 - (zt - zb)) / l.h0;
         cracks.take(e, strain);
         observer.on_step(e, strain);
+        cell.servo_wall(e, confining, &scene.servo);
         if l.k.is_multiple_of(record_every)
             && !record(
                 e, cell, &mut l, strain, confining, cracks, observer, progress, scene,
@@ -937,8 +1044,8 @@ fn record(
     let (zb, zt) = (Cell::z_of(e, 0), Cell::z_of(e, 1));
     let (sb, st) = cell.platen_stress(e);
     let s1 = 0.5 * (sb + st);
-    let (s3, radius, vol) = match cell.membrane(e) {
-        Some(c) => (c.transmitted_stress(), c.mean_radius(), c.enclosed_volume()),
+    let (s3, radius, vol) = match cell.lateral(e) {
+        Some(c) => c,
         None => {
             let r = cell.surface_radius(e);
             (0.0, r, PI * r * r * (zt - zb))
@@ -982,7 +1089,9 @@ fn record(
             (strain / scene.strain_limit).min(1.0),
         );
     }
-    if l.peak.0 > servo.peak_min.pa()
+    // a peak below a tenth of σ3 is not the specimen's failure but the settling of one whose
+    // bonds the confinement broke (it compacts, q dips, then rises again): the stop rule waits
+    if l.peak.0 > servo.peak_min.pa().max(PEAK_MIN_OF_CONFINING * confining)
         && l.records.len() > l.peak.2 + servo.post_peak_records
         && q < scene.stop_fraction * l.peak.0
     {

@@ -26,6 +26,7 @@ use crate::ae::{stats, AeCatalogue, AeConfig, AeError, AeMonitor, ShearWaveSpeed
 use crate::engine::membrane::{Membrane, MembraneSpec};
 use crate::engine::{Bond, EngineError, Particles};
 use crate::output::{McapFile, McapObserver, OutputError, SensorGlyph, VtkFiles, VtkObserver};
+use crate::procedure::triaxial::Confinement;
 use crate::procedure::triaxial::TestOutput;
 use crate::procedure::triaxial::TestSummary;
 use crate::scene::Scene;
@@ -334,11 +335,19 @@ fn stop_signal(opts: &RunOptions) -> usize {
 /// shape (the consolidated envelope within 1.5× the specimen's radius and height, a positive
 /// volume), it reached a peak and its modulus could be fitted. Otherwise why not, in words.
 pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
+    let rigid = scene.lateral == crate::scene::Lateral::RigidWall;
     if let Some(step) = s.breached_at_step {
-        return Err(format!(
-            "the membrane was breached: {} spheres outside the cell at step {step} (the pressure broke the specimen or pushed spheres through the rubber)",
-            s.spheres_outside
-        ));
+        return Err(if rigid {
+            format!(
+                "{} spheres outside the rigid lateral wall at step {step} (the specimen flew apart or the wall's servo let go)",
+                s.spheres_outside
+            )
+        } else {
+            format!(
+                "the membrane was breached: {} spheres outside the cell at step {step} (the pressure broke the specimen or pushed spheres through the rubber; [cell] lateral = \"rigid_wall\" holds any pressure)",
+                s.spheres_outside
+            )
+        });
     }
     let v0 = cylinder_volume(scene);
     let kept = (s.consolidated_volume_m3 > 0.0
@@ -346,9 +355,9 @@ pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
         && (s.consolidated_surface_radius_m.is_finite()
             && s.consolidated_surface_radius_m < 1.5 * scene.radius)
         && (s.consolidated_height_m > 0.0 && s.consolidated_height_m < 1.5 * scene.height);
-    if s.consolidated_volume_m3 <= 0.0 {
+    if s.consolidated_volume_m3 <= 0.0 && !rigid {
         return Err(format!(
-            "the membrane turned inside out during consolidation (its enclosed volume {:.3e} m³): the rubber was pushed through the surface spheres (a membrane too soft, or too coarse, for σ3: [cell] membrane_modulus_mpa, membrane_facet_mm, membrane_contact_modulus_gpa)",
+            "the membrane turned inside out during consolidation (its enclosed volume {:.3e} m³): the rubber was pushed through the surface spheres (a membrane too soft, or too coarse, for σ3: [cell] membrane_modulus_mpa, membrane_facet_mm, membrane_contact_modulus_gpa; or lateral = \"rigid_wall\", which holds any pressure)",
             s.consolidated_volume_m3
         ));
     }
@@ -366,7 +375,8 @@ pub fn integrity(scene: &Scene, s: &TestSummary) -> Result<(), String> {
     if !s.consolidation_converged {
         let held = match (s.consolidated_platen_mpa, s.consolidated_membrane_mpa) {
             (Some(p), Some(m)) => format!(
-                ": at its end the platens held {p:.3} MPa and the membrane transmitted {m:.3} MPa of σ3 = {} MPa (tolerances {} % and {} %)",
+                ": at its end the platens held {p:.3} MPa and the {} {m:.3} MPa of σ3 = {} MPa (tolerances {} % and {} %)",
+                if rigid { "lateral wall" } else { "membrane transmitted" },
                 s.confining_mpa,
                 scene.servo.stress_tolerance * 100.0,
                 scene.servo.membrane_tolerance * 100.0
@@ -449,11 +459,15 @@ pub fn build_specimen(scene: &Scene, opts: &RunOptions) -> Result<Specimen, RunE
     })
 }
 
-/// The confinement a test needs: a flexible membrane for σ3 > 0, nothing for unconfined
-/// compression (a run builds only what its scene needs).
-pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Option<Membrane>, RunError> {
+/// The confinement a test needs: for σ3 > 0 a flexible membrane or the rigid lateral wall
+/// (`[cell] lateral`), nothing for unconfined compression (a run builds only what its scene
+/// needs).
+pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Confinement, RunError> {
     if s3.is_zero() {
-        return Ok(None);
+        return Ok(Confinement::None);
+    }
+    if scene.lateral == crate::scene::Lateral::RigidWall {
+        return Ok(Confinement::RigidWall);
     }
     let mean_d = scene.rmin * (1.0 + scene.ratio);
     let spec = MembraneSpec {
@@ -468,7 +482,7 @@ pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Option<Membrane>, R
     };
     let m =
         Membrane::new(&spec, 0.0, scene.height).map_err(|e| RunError::Membrane(e.to_string()))?;
-    Ok(Some(m))
+    Ok(Confinement::Membrane(Box::new(m)))
 }
 
 /// One test at confining pressure `s3` on `specimen`, with the scene's observers; the MCAP file
