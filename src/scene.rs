@@ -189,6 +189,11 @@ pub struct TestSection {
     pub strain_limit: f64,
     /// Window of q/q_peak (before the peak) over which E and ν are fitted.
     pub modulus_window: [f64; 2],
+    /// Load at this platen speed [mm/s] while the specimen is elastic, until
+    /// `fast_start_until_cracks_pct` % of its bonds have broken in loading, then at
+    /// `platen_velocity_mm_s` ([`FastStart`]); none: one speed throughout.
+    pub fast_start_mm_s: Option<f64>,
+    pub fast_start_until_cracks_pct: f64,
 }
 impl Default for TestSection {
     fn default() -> Self {
@@ -198,6 +203,8 @@ impl Default for TestSection {
             stop_fraction: 0.7,
             strain_limit: 0.02,
             modulus_window: [0.4, 0.6],
+            fast_start_mm_s: None,
+            fast_start_until_cracks_pct: 0.1,
         }
     }
 }
@@ -483,6 +490,23 @@ impl std::str::FromStr for McapColor {
     }
 }
 
+/// The named numerical settings of [`Scene::with_preset`]: `fine` is the speed/accuracy study's
+/// reference (safety 0.5, platens at 5 mm/s); `paper` the scene's own; `fast` safety 0.95;
+/// `balanced` safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of
+/// the bonds have broken, membrane facets of 1.5 mean sphere diameters.
+pub const PRESETS: [&str; 4] = ["fast", "paper", "balanced", "fine"];
+
+/// A fast start of the loading: the platens at `velocity` [m/s] (each) while the specimen is
+/// elastic, then at the scene's platen velocity from the step at which the bonds broken since
+/// loading began reach `until_broken` of the specimen's bonds. The rate effect on the peak comes
+/// from the cracking near it; the elastic part, where E is fitted, hardly feels the rate (the
+/// speed/accuracy study measures both).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct FastStart {
+    pub velocity: f64,
+    pub until_broken: f64,
+}
+
 /// What applies the confining pressure on the specimen's side (at σ3 > 0; an unconfined test
 /// has neither).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -570,6 +594,10 @@ pub struct Scene {
     pub strain_limit: f64,
     /// q/q_peak window of the E and ν fit.
     pub modulus_window: [f64; 2],
+    /// The loading's fast start, if any (left out of the scene's encoding when none: a scene's
+    /// hash is the one it had before the key existed).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fast_start: Option<FastStart>,
     pub servo: ServoSettings,
     /// The lab's results for this rock, if the scene names them.
     pub lab: Option<LabResults>,
@@ -870,6 +898,7 @@ impl Scene {
             stop_fraction: t.stop_fraction,
             strain_limit: pos("test.strain_limit", t.strain_limit)?,
             modulus_window: t.modulus_window,
+            fast_start: fast_start(t, path)?,
             servo,
             lab,
             ae,
@@ -911,6 +940,37 @@ impl Scene {
             .fold(self.bond.tensile_strength.0, f64::max);
         let v = std::f64::consts::PI * self.radius * self.radius * self.height;
         s * s * v / self.contact.modulus
+    }
+
+    /// The scene with a named preset's numerical settings ([`PRESETS`]), measured by `demae
+    /// tradeoff` against `fine` (README, "Speed against accuracy"). The resolution is not in a
+    /// preset: the calibration holds at its own resolution only.
+    pub fn with_preset(mut self, name: &str) -> Result<Scene, String> {
+        match name {
+            "paper" => {}
+            "fast" => self.timestep_safety = 0.95,
+            "balanced" => {
+                self.timestep_safety = 0.95;
+                self.platen_velocity = 12.5e-3;
+                self.fast_start = Some(FastStart {
+                    velocity: 40e-3,
+                    until_broken: 1e-3,
+                });
+                self.membrane_facet = Some(1.5 * self.rmin * (1.0 + self.ratio));
+            }
+            "fine" => {
+                self.timestep_safety = 0.5;
+                self.platen_velocity = 5e-3;
+                self.fast_start = None;
+            }
+            _ => {
+                return Err(format!(
+                    "preset {name:?}: must be one of {}",
+                    PRESETS.join(", ")
+                ))
+            }
+        }
+        Ok(self)
     }
 
     /// The same scene at another resolution scale (R_min = scene R_min / its scale × `scale`).
@@ -1018,6 +1078,29 @@ fn membrane_facet(v: Option<f64>, d_mm: f64, path: &str) -> Result<Option<f64>, 
             "must be positive and at most the specimen's radius",
         )),
     }
+}
+
+/// `[test] fast_start_mm_s` [mm/s] → [m/s] and `fast_start_until_cracks_pct` [%] → a fraction.
+fn fast_start(t: &TestSection, path: &str) -> Result<Option<FastStart>, SceneError> {
+    let Some(v) = t.fast_start_mm_s else {
+        return Ok(None);
+    };
+    if !(v > 0.0 && v.is_finite()) {
+        return Err(invalid(path, "test.fast_start_mm_s", v, "must be positive"));
+    }
+    let c = t.fast_start_until_cracks_pct;
+    if !(c > 0.0 && c < 100.0) {
+        return Err(invalid(
+            path,
+            "test.fast_start_until_cracks_pct",
+            c,
+            "must be in (0, 100)",
+        ));
+    }
+    Ok(Some(FastStart {
+        velocity: v * 1e-3,
+        until_broken: c * 1e-2,
+    }))
 }
 
 fn invalid(path: &str, key: &str, value: impl std::fmt::Display, why: &str) -> SceneError {

@@ -16,8 +16,8 @@ use std::path::{Path, PathBuf};
 /// One run of the study: what was changed, and whether it is its group's reference.
 #[derive(Debug, Clone)]
 pub struct Setting {
-    /// `resolution`, `timestep`, `platen_velocity`, `damping`, `membrane_facet`, `feature` or
-    /// `seed`.
+    /// `resolution`, `timestep`, `platen_velocity`, `damping`, `membrane_facet`, `feature`,
+    /// `preset`, `seed` (at the scene's settings) or `seed_recommended` (at [`RECOMMENDED`]).
     pub group: &'static str,
     /// The value, as the scene key says it (`R_min 0.8 mm`, `safety 0.5`, `20 mm/s`, ...).
     pub label: String,
@@ -93,6 +93,10 @@ impl Outcome {
         }
     }
 }
+
+/// The preset the study recommends, whose seed-to-seed spread it measures (`seed_recommended`);
+/// the study's summary says whether it is the fastest preset within the tolerance of `fine`.
+pub const RECOMMENDED: &str = "balanced";
 
 /// The settings of the study around `base` (its σ3: the first of its pressures). `quick`: three
 /// values per setting, a coarse specimen (for a test of the command itself, not for figures).
@@ -197,12 +201,15 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
     });
     let mut books = full.clone();
     books.energy_books = true;
+    let mut wall = full.clone();
+    wall.lateral = crate::scene::Lateral::RigidWall;
     for (label, s, r) in [
         ("as the scene", full.clone(), true),
         ("no AE, no sensors", no_ae, false),
         ("no sensors", no_sensors, false),
         ("with MCAP", mcap, false),
         ("energy books", books, false),
+        ("rigid lateral wall", wall, false),
     ] {
         out.push(Setting {
             group: "feature",
@@ -211,15 +218,31 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
             scene: s,
         });
     }
-    for k in 0..seeds {
-        let mut s = full.clone();
-        s.seed = base.seed + k as u64;
+    // the presets, each against `fine`
+    for (k, p) in ["fine", "paper", "fast", "balanced"]
+        .into_iter()
+        .enumerate()
+    {
         out.push(Setting {
-            group: "seed",
-            label: format!("seed {}", s.seed),
+            group: "preset",
+            label: p.into(),
             reference: k == 0,
-            scene: s,
+            scene: full.clone().with_preset(p)?,
         });
+    }
+    // the seed-to-seed spread at the scene's settings and at the recommended preset
+    let recommended = full.clone().with_preset(RECOMMENDED)?;
+    for (group, scene) in [("seed", &full), ("seed_recommended", &recommended)] {
+        for k in 0..seeds {
+            let mut s = scene.clone();
+            s.seed = base.seed + k as u64;
+            out.push(Setting {
+                group,
+                label: format!("seed {}", s.seed),
+                reference: k == 0,
+                scene: s,
+            });
+        }
     }
     Ok(out)
 }

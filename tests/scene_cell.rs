@@ -33,17 +33,20 @@ fn membrane_contact_modulus_is_read_defaulted_and_validated() {
 #[test]
 fn lateral_is_read_defaulted_and_validated() {
     use demae::scene::Lateral;
-    let key = "membrane_contact_modulus_gpa = 1.0";
-    let s = Scene::from_toml(SPECIMEN, "specimens/s.toml").unwrap();
-    assert_eq!(s.lateral, Lateral::Membrane);
-    assert!(!serde_json::to_string(&s).unwrap().contains("lateral"));
-    let text = SPECIMEN.replace(key, &format!("{key}\nlateral = \"rigid_wall\""));
+    let key = "lateral = \"membrane\"";
+    assert!(SPECIMEN.contains(key));
+    for text in [SPECIMEN.to_string(), SPECIMEN.replace(key, "")] {
+        let s = Scene::from_toml(&text, "specimens/s.toml").unwrap();
+        assert_eq!(s.lateral, Lateral::Membrane);
+        assert!(!serde_json::to_string(&s).unwrap().contains("lateral"));
+    }
+    let text = SPECIMEN.replace(key, "lateral = \"rigid_wall\"");
     let s = Scene::from_toml(&text, "specimens/s.toml").unwrap();
     assert_eq!(s.lateral, Lateral::RigidWall);
     assert!(serde_json::to_string(&s)
         .unwrap()
         .contains("\"lateral\":\"rigid_wall\""));
-    let text = SPECIMEN.replace(key, &format!("{key}\nlateral = \"rubber\""));
+    let text = SPECIMEN.replace(key, "lateral = \"rubber\"");
     let err = Scene::from_toml(&text, "specimens/s.toml")
         .expect_err("rubber")
         .to_string();

@@ -21,8 +21,10 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
         ("platen_velocity", 5),
         ("damping", 3),
         ("membrane_facet", 4),
-        ("feature", 5),
+        ("feature", 6),
+        ("preset", 4),
         ("seed", 5),
+        ("seed_recommended", 5),
     ] {
         assert_eq!((count(g), refs(g)), (n, 1), "{g}");
     }
@@ -40,18 +42,40 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
         .filter(|s| s.group == "feature")
         .map(|s| s.scene.energy_books)
         .collect();
-    assert_eq!(books, [false, false, false, false, true]);
+    assert_eq!(books, [false, false, false, false, true, false]);
+    // the last feature is the rigid lateral wall in place of the membrane
+    let walls: Vec<bool> = list
+        .iter()
+        .filter(|s| s.group == "feature")
+        .map(|s| s.scene.lateral == demae::scene::Lateral::RigidWall)
+        .collect();
+    assert_eq!(walls, [false, false, false, false, false, true]);
+    // the presets' reference is `fine`; the recommended seeds run at the recommended preset
+    assert_eq!(r("preset").label, "fine");
+    assert_eq!(r("preset").scene.timestep_safety, 0.5);
+    let rec = base
+        .clone()
+        .with_preset(demae::tradeoff::RECOMMENDED)
+        .unwrap();
+    for s in list.iter().filter(|s| s.group == "seed_recommended") {
+        assert_eq!(s.scene.timestep_safety, rec.timestep_safety);
+        assert_eq!(s.scene.platen_velocity, rec.platen_velocity);
+        assert_eq!(s.scene.fast_start, rec.fast_start);
+        assert_eq!(s.scene.membrane_facet, rec.membrane_facet);
+    }
     for s in list.iter().filter(|s| s.group == "timestep") {
         assert_eq!(s.scene.rmin, base.rmin);
         assert_eq!(s.scene.platen_velocity, base.platen_velocity);
         assert_eq!(s.scene.damping, base.damping);
     }
-    let seeds: Vec<u64> = list
-        .iter()
-        .filter(|s| s.group == "seed")
-        .map(|s| s.scene.seed)
-        .collect();
-    assert_eq!(seeds, (base.seed..base.seed + 5).collect::<Vec<_>>());
+    for g in ["seed", "seed_recommended"] {
+        let seeds: Vec<u64> = list
+            .iter()
+            .filter(|s| s.group == g)
+            .map(|s| s.scene.seed)
+            .collect();
+        assert_eq!(seeds, (base.seed..base.seed + 5).collect::<Vec<_>>(), "{g}");
+    }
 }
 
 #[test]

@@ -2,7 +2,9 @@
 
 use anyhow::{bail, Context};
 use demae::scene::Scene;
-use demae::tradeoff::{against, fastest_within, pareto, reference, run_study, settings, Outcome};
+use demae::tradeoff::{
+    against, fastest_within, pareto, reference, run_study, settings, Outcome, RECOMMENDED,
+};
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
@@ -94,15 +96,15 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
     let date = today();
     let _ = writeln!(
         s,
-        "# Speed against accuracy: `demae tradeoff {}`{}\n\nMachine: {machine}, {cores} threads; {date}; written by demae {} (`demae tradeoff`, which regenerates this file from the runs it keeps).\n\nEach setting is changed alone, the others at the scene's values, and compared with the most accurate value of its own group (marked **ref**); errors in % (ν, single-crack share and located share in points; Mw and b as differences). Wall time is the test's own (the pack cached).\n",
+        "# Speed against accuracy: `demae tradeoff {}`{}\n\nMachine: {machine}, {cores} threads; {date}; written by demae {} (`demae tradeoff`, which regenerates this file from the runs it keeps).\n\nEach setting is changed alone, the others at the scene's values, and compared with the most accurate value of its own group (marked **ref**); errors in % (ν, single-crack share and located share in points; Mw and b as differences). Wall time is the test's own (the pack cached); the work ratio is the reference's particle-steps over the run's, the speed-up a machine that does not vary would measure. A study run again keeps the runs it has (their wall times are from when they ran).\n",
         scene.display(),
         if quick { " --quick (a coarse check, not figures)" } else { "" },
         env!("CARGO_PKG_VERSION")
     );
-    let _ = writeln!(s, "| group | setting | spheres | wall (s) | speed-up | particle-steps/s | q_peak | E | ν | strain at peak | tensile | shear | single-crack | mean Mw | b | located | platen imbalance |");
+    let _ = writeln!(s, "| group | setting | spheres | wall (s) | speed-up | work ratio | particle-steps/s | q_peak | E | ν | strain at peak | tensile | shear | single-crack | mean Mw | b | located | platen imbalance |");
     let _ = writeln!(
         s,
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
     );
     for o in all {
         let Some(r) = reference(all, &o.group) else {
@@ -120,13 +122,14 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
         };
         let _ = writeln!(
             s,
-            "| {} | {}{} | {} | {:.1} | {:.2} | {:.2e} | {:+.1} | {:+.1} | {:+.3} | {} | {} | {} | {} | {} | {} | {} | {:.4} |",
+            "| {} | {}{} | {} | {:.1} | {:.2} | {:.2} | {:.2e} | {:+.1} | {:+.1} | {:+.3} | {} | {} | {} | {} | {} | {} | {} | {:.4} |",
             o.group,
             o.label,
             if o.reference { " **ref**" } else { "" },
             o.particles,
             o.wall_time_s,
             speed,
+            r.particle_steps / o.particle_steps.max(1.0),
             o.particle_steps / o.wall_time_s.max(1e-9),
             dq,
             de,
@@ -141,25 +144,15 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
             o.platen_imbalance_mean,
         );
     }
-    // the seed spread
-    let seeds: Vec<&Outcome> = all.iter().filter(|o| o.group == "seed").collect();
-    if seeds.len() >= 2 {
-        let spread = |f: &dyn Fn(&Outcome) -> f64| {
-            let v: Vec<f64> = seeds.iter().map(|o| f(o)).collect();
-            let m = v.iter().sum::<f64>() / v.len() as f64;
-            let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
-            (m, sd)
-        };
-        let (mq, sq) = spread(&|o| o.q_peak_mpa);
-        let (me, se) = spread(&|o| o.e_gpa);
-        let (mn, sn) = spread(&|o| o.nu);
-        let _ = writeln!(
-            s,
-            "\nSeed to seed ({} seeds at the scene's settings): q_peak {mq:.2} ± {sq:.2} MPa ({:.1} %), E {me:.2} ± {se:.2} GPa ({:.1} %), ν {mn:.3} ± {sn:.3} (standard deviations). An error below these is not a difference.",
-            seeds.len(),
-            100.0 * sq / mq,
-            100.0 * se / me
-        );
+    // the seed spreads
+    for (group, at) in [
+        ("seed", "the scene's settings".to_string()),
+        (
+            "seed_recommended",
+            format!("the recommended preset, `{RECOMMENDED}`"),
+        ),
+    ] {
+        seed_spread(&mut s, all, group, &at);
     }
     let _ = writeln!(
         s,
@@ -180,6 +173,7 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
             );
         }
     }
+    presets(&mut s, all, tol);
     if let Some(r) = reference(all, "feature") {
         let walls: Vec<f64> = all
             .iter()
@@ -196,15 +190,85 @@ fn markdown(scene: &std::path::Path, all: &[Outcome], tol: f64, quick: bool) -> 
         };
         let _ = writeln!(s, "\nThe cost of each optional feature (wall time against the scene as it is, {:.1} s).{noise}\n", r.wall_time_s);
         for o in all.iter().filter(|o| o.group == "feature" && !o.reference) {
+            let (_, dq, de) = against(o, r);
+            // a feature that changes the model (the rigid wall) says by how much
+            let model = if dq.abs() > 1e-9 || de.abs() > 1e-9 {
+                format!(
+                    " (q_peak {dq:+.1} %, E {de:+.1} %: another boundary, not a numerical setting)"
+                )
+            } else {
+                String::new()
+            };
             let _ = writeln!(
                 s,
-                "- {}: {:+.1} % wall time",
+                "- {}: {:+.1} % wall time{model}",
                 o.label,
                 100.0 * (o.wall_time_s / r.wall_time_s - 1.0)
             );
         }
     }
     s
+}
+
+/// The mean and standard deviation of q_peak, E and ν over the runs of a seed group.
+fn seed_spread(s: &mut String, all: &[Outcome], group: &str, at: &str) {
+    let seeds: Vec<&Outcome> = all.iter().filter(|o| o.group == group).collect();
+    if seeds.len() < 2 {
+        return;
+    }
+    let spread = |f: &dyn Fn(&Outcome) -> f64| {
+        let v: Vec<f64> = seeds.iter().map(|o| f(o)).collect();
+        let m = v.iter().sum::<f64>() / v.len() as f64;
+        let sd = (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt();
+        (m, sd)
+    };
+    let (mq, sq) = spread(&|o| o.q_peak_mpa);
+    let (me, se) = spread(&|o| o.e_gpa);
+    let (mn, sn) = spread(&|o| o.nu);
+    let _ = writeln!(
+        s,
+        "\nSeed to seed ({} seeds at {at}): q_peak {mq:.2} ± {sq:.2} MPa ({:.1} %), E {me:.2} ± {se:.2} GPa ({:.1} %), ν {mn:.3} ± {sn:.3} (standard deviations). An error below these is not a difference.",
+        seeds.len(),
+        100.0 * sq / mq,
+        100.0 * se / me
+    );
+}
+
+/// The presets against `fine`, and whether the recommended one is the fastest within `tol`.
+fn presets(s: &mut String, all: &[Outcome], tol: f64) {
+    let Some(r) = reference(all, "preset") else {
+        return;
+    };
+    let _ = writeln!(
+        s,
+        "\nThe presets (`demae triaxial --preset NAME`) against `{}` ({:.1} s):\n",
+        r.label, r.wall_time_s
+    );
+    for o in all.iter().filter(|o| o.group == "preset" && !o.reference) {
+        let (speed, dq, de) = against(o, r);
+        let _ = writeln!(
+            s,
+            "- `{}`: {speed:.2}× faster ({:.2}× fewer particle-steps), q_peak {dq:+.1} %, E {de:+.1} %",
+            o.label,
+            r.particle_steps / o.particle_steps.max(1.0)
+        );
+    }
+    let best = fastest_within(all, "preset", tol);
+    let verdict = match &best {
+        Some(b) if b.label == RECOMMENDED => {
+            let (speed, _, _) = against(b, r);
+            format!(
+                "`{RECOMMENDED}`, the recommended preset, is the fastest within {tol} % of `fine` in q_peak and E: {speed:.2}× faster in wall time, {:.2}× fewer particle-steps (the goal: 5×).",
+                r.particle_steps / b.particle_steps.max(1.0)
+            )
+        }
+        Some(b) => format!(
+            "The fastest preset within {tol} % of `fine` is `{}`, not the recommended `{RECOMMENDED}`: the recommendation needs revising.",
+            b.label
+        ),
+        None => format!("No preset is within {tol} % of `fine`."),
+    };
+    let _ = writeln!(s, "\n{verdict}");
 }
 
 /// Wall time against the larger of the q_peak and E errors, one point per run of the setting
@@ -217,6 +281,7 @@ fn plot(path: &std::path::Path, all: &[Outcome]) -> anyhow::Result<()> {
             "timestep",
             "platen_velocity",
             "membrane_facet",
+            "preset",
         ]
         .contains(&o.group.as_str())
             && !o.reference

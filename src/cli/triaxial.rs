@@ -25,10 +25,11 @@ pub struct TriaxialArgs {
     pub resolution: Option<f64>,
     /// Numerical settings measured by `demae tradeoff` (README, "Speed against accuracy"):
     /// `fast` = timestep safety 0.95 (the scene's 0.8), `paper` = the scene's own, `balanced` =
-    /// safety 0.95 and platens at 10 mm/s (within 3 % of `fine`), `fine` = safety 0.5 and
-    /// platens at 5 mm/s (the study's references). The resolution is not in a preset: the
-    /// calibration holds at its own resolution only.
-    #[arg(long, value_parser = ["fast", "paper", "balanced", "fine"])]
+    /// safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of the bonds
+    /// have broken, membrane facets of 1.5 sphere diameters (the recommended setting, within 3 %
+    /// of `fine`), `fine` = safety 0.5 and platens at 5 mm/s (the study's reference). The
+    /// resolution is not in a preset: the calibration holds at its own resolution only.
+    #[arg(long, value_parser = demae::scene::PRESETS)]
     pub preset: Option<String>,
     /// What holds σ3 on the specimen's side (overrides the scene's `[cell] lateral`): the
     /// flexible `membrane`, or a servo-controlled `rigid_wall` (PFC's classic cell: no bulging,
@@ -104,17 +105,10 @@ fn scene_for(a: &TriaxialArgs) -> anyhow::Result<Scene> {
             .with_resolution(r)
             .map_err(|e| anyhow::anyhow!("--resolution: {e}"))?;
     }
-    match a.preset.as_deref() {
-        Some("fast") => scene.timestep_safety = 0.95,
-        Some("balanced") => {
-            scene.timestep_safety = 0.95;
-            scene.platen_velocity = 10e-3;
-        }
-        Some("fine") => {
-            scene.timestep_safety = 0.5;
-            scene.platen_velocity = 5e-3;
-        }
-        _ => {}
+    if let Some(p) = &a.preset {
+        scene = scene
+            .with_preset(p)
+            .map_err(|e| anyhow::anyhow!("--preset: {e}"))?;
     }
     if let Some(c) = &a.confining_mpa {
         if c.is_empty() || c.iter().any(|p| !(p.is_finite() && *p >= 0.0)) {

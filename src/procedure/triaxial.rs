@@ -94,6 +94,10 @@ pub struct TestSummary {
     /// when small), and its value at the peak.
     pub platen_imbalance_mean: f64,
     pub platen_imbalance_at_peak: f64,
+    /// With a fast start (`[test] fast_start_mm_s`): the axial strain at which the platens
+    /// slowed to the scene's velocity (null: no fast start, or it never ended).
+    #[serde(default)]
+    pub fast_start_ended_at_strain: Option<f64>,
     pub stop_reason: String,
     /// The test was stopped on request (a signal) before its end: the stage it was in
     /// (`consolidation` or `loading`) and the step; its figures are those of the records so far.
@@ -507,15 +511,27 @@ struct Loading {
     interrupted: bool,
     /// The step at which spheres were found outside the membrane, and how many.
     breach: Option<(u64, usize)>,
+    /// During a fast start ([`crate::scene::FastStart`]): the crack count at which the platens
+    /// slow to the scene's velocity; None once they have (or without one).
+    #[serde(default)]
+    fast_until: Option<usize>,
+    /// The axial strain at which the fast start ended.
+    #[serde(default)]
+    fast_ended_at: Option<f64>,
 }
 
 impl Loading {
     /// The start of loading from the consolidated state: the platens set moving, the reference
     /// geometry taken, the step allowance from the strain limit.
-    fn start(e: &mut Engine, cell: &Cell, scene: &Scene) -> Loading {
+    /// `cracks`: the cracks of consolidation (a fast start counts those of loading).
+    fn start(e: &mut Engine, cell: &Cell, scene: &Scene, cracks: usize) -> Loading {
         let v = scene.platen_velocity;
-        e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
-        e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
+        let fast_until = scene
+            .fast_start
+            .map(|f| cracks + (f.until_broken * e.bonds().len() as f64).ceil() as usize);
+        let v_start = scene.fast_start.map_or(v, |f| f.velocity);
+        e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v_start);
+        e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v_start);
         let (h0, r_surface0, r0, v0) = Loading::geometry(e, cell);
         let max_steps = ((scene.strain_limit * h0 / (2.0 * v)) / e.dt()
             * scene.servo.loading_step_margin) as u64
@@ -533,6 +549,8 @@ impl Loading {
             r0,
             interrupted: false,
             breach: None,
+            fast_until,
+            fast_ended_at: None,
         }
     }
 
@@ -576,6 +594,8 @@ impl Loading {
             r0,
             interrupted: matches!(why, NotLoaded::Interrupted),
             breach,
+            fast_until: None,
+            fast_ended_at: None,
         }
     }
 }
@@ -655,7 +675,7 @@ pub fn run_test(
             vol0: v,
             ..Consolidation::default()
         }),
-        None => Stage::Loading(Loading::start(&mut e, &cell, scene)),
+        None => Stage::Loading(Loading::start(&mut e, &cell, scene, 0)),
     };
     let state = TestState {
         stage,
@@ -761,7 +781,12 @@ fn drive(
                 (_, Some((k, n)), _) => Err(NotLoaded::Breach(k, n)),
                 (_, _, Some(k)) => Err(NotLoaded::FlewApart(k)),
                 (true, _, _) => Err(NotLoaded::Interrupted),
-                (false, None, None) => Ok(Loading::start(e, cell, scene)),
+                (false, None, None) => Ok(Loading::start(
+                    e,
+                    cell,
+                    scene,
+                    st.cracks.tensile + st.cracks.shear,
+                )),
             }
         }
         Stage::Loading(l) => Ok(l),
@@ -811,6 +836,7 @@ fn drive(
         confining_max_deviation_pct: load.confining_dev,
         platen_imbalance_mean: imb_mean,
         platen_imbalance_at_peak: records.get(peak.2).map_or(0.0, |r| r.platen_imbalance),
+        fast_start_ended_at_strain: load.fast_ended_at,
         stop_reason: load.stop_reason,
         interrupted: interrupted_stage.is_some(),
         interrupted_stage,
@@ -997,6 +1023,15 @@ fn load(
         cracks.take(e, strain);
         observer.on_step(e, strain);
         cell.servo_wall(e, confining, &scene.servo);
+        if l.fast_until
+            .is_some_and(|n| cracks.tensile + cracks.shear >= n)
+        {
+            let v = scene.platen_velocity;
+            e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
+            e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
+            l.fast_until = None;
+            l.fast_ended_at = Some(strain);
+        }
         if l.k.is_multiple_of(record_every)
             && !record(
                 e, cell, &mut l, strain, confining, cracks, observer, progress, scene,
