@@ -118,7 +118,7 @@ pub fn settings(base: &Scene, quick: bool, seeds: usize) -> Result<Vec<Setting>,
     let rmins: &[f64] = if quick {
         &[3.0, 2.5, 2.0]
     } else {
-        &[2.0, 1.5, 1.25, 1.0, 0.8]
+        &[2.0, 1.5, 1.25, 1.0, 0.8, 0.5]
     };
     for (k, &r) in rmins.iter().enumerate() {
         out.push(Setting {

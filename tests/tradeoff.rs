@@ -16,7 +16,7 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
     let count = |g: &str| list.iter().filter(|s| s.group == g).count();
     let refs = |g: &str| list.iter().filter(|s| s.group == g && s.reference).count();
     for (g, n) in [
-        ("resolution", 5),
+        ("resolution", 6),
         ("timestep", 4),
         ("platen_velocity", 5),
         ("damping", 3),
@@ -31,7 +31,7 @@ fn the_study_changes_one_setting_at_a_time_with_one_reference_per_group() {
     // the references are the most accurate values: the finest spheres, the smallest timestep,
     // the slowest platens; and each run differs from the scene in its own setting only
     let r = |g: &str| list.iter().find(|s| s.group == g && s.reference).unwrap();
-    assert!((r("resolution").scene.rmin - 0.8e-3).abs() < 1e-12);
+    assert!((r("resolution").scene.rmin - 0.5e-3).abs() < 1e-12);
     assert_eq!(r("timestep").scene.timestep_safety, 0.5);
     assert!((r("platen_velocity").scene.platen_velocity - 5e-3).abs() < 1e-12);
     // the finest membrane: facets of half the mean sphere diameter (R_min·(1 + ratio))
