@@ -890,9 +890,7 @@ impl Scene {
                 f.cell.membrane_contact_modulus_gpa,
             )? * 1e9,
             membrane_facet: membrane_facet(f.cell.membrane_facet_mm, d, path)?,
-            lateral: f.cell.lateral.parse().map_err(|why: String| {
-                invalid(path, "cell.lateral", format!("{:?}", f.cell.lateral), &why)
-            })?,
+            lateral: lateral(&f.cell.lateral, path)?,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
             stop_fraction: t.stop_fraction,
@@ -1078,6 +1076,12 @@ fn membrane_facet(v: Option<f64>, d_mm: f64, path: &str) -> Result<Option<f64>, 
             "must be positive and at most the specimen's radius",
         )),
     }
+}
+
+/// `[cell] lateral`: "membrane" or "rigid_wall".
+fn lateral(v: &str, path: &str) -> Result<Lateral, SceneError> {
+    v.parse()
+        .map_err(|why: String| invalid(path, "cell.lateral", format!("{v:?}"), &why))
 }
 
 /// `[test] fast_start_mm_s` [mm/s] → [m/s] and `fast_start_until_cracks_pct` [%] → a fraction.
