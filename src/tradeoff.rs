@@ -279,10 +279,13 @@ pub fn run_study(
         }
         seen.push((hash, out.len()));
         let json = runs.join(format!("{}.json", s.id()));
-        if let Some(o) = std::fs::read_to_string(&json)
+        if let Some(mut o) = std::fs::read_to_string(&json)
             .ok()
             .and_then(|t| serde_json::from_str::<Outcome>(&t).ok())
         {
+            // which run is its group's reference is the study's, not the kept file's (a group
+            // that gained a finer value has a new reference)
+            (o.group, o.label, o.reference) = (s.group.to_string(), s.label.clone(), s.reference);
             say(&format!("{} {}: kept", s.group, s.label));
             out.push(o);
             continue;

@@ -121,3 +121,29 @@ fn the_fastest_within_the_tolerance_is_chosen() {
     assert_eq!(fastest_within(&all, "g", 1.0).unwrap().label, "close");
     assert!(fastest_within(&all, "h", 3.0).is_none(), "no reference");
 }
+
+/// A study run again keeps the runs it has, but which run is its group's reference is the
+/// study's: kept files that all say "reference" (as a group's old finest value does when a finer
+/// one is added) give one reference per group, the setting's own.
+#[test]
+fn kept_runs_take_their_reference_from_the_study() {
+    let base = Scene::from_file(std::path::Path::new(SCENE)).unwrap();
+    let list = settings(&base, true, 2).unwrap();
+    let dir = std::env::temp_dir().join(format!("demae-tradeoff-kept-{}", std::process::id()));
+    let runs = dir.join("runs");
+    std::fs::create_dir_all(&runs).unwrap();
+    for s in &list {
+        let o = outcome(&s.group, &s.label, true, 1.0, 20.0, 20.0);
+        let text = serde_json::to_string(&o).unwrap();
+        std::fs::write(runs.join(format!("{}.json", s.id())), text).unwrap();
+    }
+    let all = demae::tradeoff::run_study(&list, &dir, None, Some(1), &|_| {}).unwrap();
+    assert_eq!(all.len(), list.len());
+    for (o, s) in all.iter().zip(&list) {
+        assert_eq!(
+            (&o.group[..], &o.label, o.reference),
+            (s.group, &s.label, s.reference)
+        );
+    }
+    std::fs::remove_dir_all(&dir).unwrap();
+}
