@@ -133,7 +133,7 @@ fn kept_runs_take_their_reference_from_the_study() {
     let runs = dir.join("runs");
     std::fs::create_dir_all(&runs).unwrap();
     for s in &list {
-        let o = outcome(&s.group, &s.label, true, 1.0, 20.0, 20.0);
+        let o = outcome(s.group, &s.label, true, 1.0, 20.0, 20.0);
         let text = serde_json::to_string(&o).unwrap();
         std::fs::write(runs.join(format!("{}.json", s.id())), text).unwrap();
     }
