@@ -328,8 +328,9 @@ fn a_consolidation_that_went_wrong_is_an_error() {
     let _ = std::fs::remove_dir_all(&d);
 }
 
-/// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `balanced` 0.95 and
-/// 10 mm/s, `fast` the safety 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
+/// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `balanced` 0.95,
+/// 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of the bonds have broken, and membrane
+/// facets of 1.5 mean sphere diameters, `fast` the safety 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
 /// is refused by name.
 #[test]
 fn presets_set_the_timestep_and_platen_speed() {
@@ -337,7 +338,7 @@ fn presets_set_the_timestep_and_platen_speed() {
     let scene = small_scene(&d);
     for (preset, safety, speed) in [
         ("fine", 0.5, 5e-3),
-        ("balanced", 0.95, 10e-3),
+        ("balanced", 0.95, 12.5e-3),
         ("fast", 0.95, 20e-3),
     ] {
         let out = d.join(preset);
@@ -364,6 +365,20 @@ fn presets_set_the_timestep_and_platen_speed() {
                 .unwrap();
         assert_eq!(s["scene"]["timestep_safety"], safety, "{preset}");
         assert_eq!(s["scene"]["platen_velocity"], speed, "{preset}");
+        let sc = &s["scene"];
+        if preset == "balanced" {
+            assert_eq!(sc["fast_start"]["velocity"], 0.04);
+            assert_eq!(sc["fast_start"]["until_broken"], 1e-3);
+            // 1.5 mean diameters, R_min·(1 + ratio), in the preset's order of operations
+            let (rmin, ratio) = (sc["rmin"].as_f64().unwrap(), sc["ratio"].as_f64().unwrap());
+            assert_eq!(
+                sc["membrane_facet"].as_f64().unwrap(),
+                1.5 * rmin * (1.0 + ratio)
+            );
+        } else {
+            assert!(sc.get("fast_start").is_none(), "{preset}");
+            assert!(sc["membrane_facet"].is_null(), "{preset}");
+        }
     }
     let o = demae()
         .arg("triaxial")
