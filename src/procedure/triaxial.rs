@@ -581,7 +581,7 @@ impl Loading {
             records: Vec::new(),
             peak: (0.0, 0.0, 0),
             stop_reason: match why {
-                NotLoaded::Breach(k, n) => breached(k, n),
+                NotLoaded::Breach(k, n) => breached(cell, k, n),
                 NotLoaded::FlewApart(k) => format!(
                     "the specimen flew apart during consolidation (enclosed volume beyond {FLEW_APART}× its start or not positive at step {k})"
                 ),
@@ -611,8 +611,11 @@ enum NotLoaded {
 }
 
 /// The stop reason of a breach.
-fn breached(step: u64, n: usize) -> String {
-    format!("membrane breached: {n} spheres outside the cell at step {step}")
+fn breached(cell: &Cell, step: u64, n: usize) -> String {
+    match cell.side {
+        Side::Wall(_) => format!("{n} spheres outside the rigid lateral wall at step {step}"),
+        _ => format!("membrane breached: {n} spheres outside the cell at step {step}"),
+    }
 }
 
 /// Spheres outside the confinement now, if any: (step, count).
@@ -1073,7 +1076,7 @@ fn record(
     let servo = &scene.servo;
     if let Some((k, n)) = breach(e, cell) {
         l.breach = Some((k, n));
-        l.stop_reason = breached(k, n);
+        l.stop_reason = breached(cell, k, n);
         return false;
     }
     let (zb, zt) = (Cell::z_of(e, 0), Cell::z_of(e, 1));
