@@ -318,31 +318,40 @@ impl Cell {
     fn has_confinement(&self) -> bool {
         !matches!(self.side, Side::None)
     }
-    /// The rigid lateral wall's radius [m] and the stress on it [Pa]: its outward radial force
-    /// over its area between the platens, 2πR·h.
-    fn wall_state(e: &Engine, w: usize) -> (f64, f64) {
+    /// The rigid lateral wall's radius [m], its height between the platens [m] and the stress
+    /// on it [Pa]: its outward radial force over its area there, 2πR·h.
+    fn wall_state(e: &Engine, w: usize) -> (f64, f64, f64) {
         let wall = &e.walls()[w];
         let r = match wall.shape {
             crate::engine::WallShape::Cylinder { radius, .. } => radius,
             crate::engine::WallShape::Plane { .. } => f64::NAN,
         };
         let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-        (r, wall.radial_force / (2.0 * PI * r * h))
+        (r, h, wall.radial_force / (2.0 * PI * r * h))
     }
     /// The confinement's stress on the specimen now [Pa] (the membrane's transmitted stress, the
-    /// lateral wall's), its mean radius [m] and the volume it encloses [m³]; None unconfined.
-    fn lateral(&self, e: &Engine) -> Option<(f64, f64, f64)> {
+    /// lateral wall's) and the volume it encloses [m³]; None unconfined.
+    fn stress_and_volume(&self, e: &Engine) -> Option<(f64, f64)> {
         match self.side {
             Side::None => None,
             Side::Membrane(id) => e
                 .boundary::<Membrane>(id)
-                .map(|m| (m.transmitted_stress(), m.mean_radius(), m.enclosed_volume())),
+                .map(|m| (m.transmitted_stress(), m.enclosed_volume())),
             Side::Wall(w) => {
-                let (r, s) = Cell::wall_state(e, w);
-                let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
-                Some((s, r, PI * r * r * h))
+                let (r, h, s) = Cell::wall_state(e, w);
+                Some((s, PI * r * r * h))
             }
         }
+    }
+    /// [`Cell::stress_and_volume`] and the confinement's mean radius [m] between them (the
+    /// membrane's nodes' mean distance from the axis, the wall's radius).
+    fn lateral(&self, e: &Engine) -> Option<(f64, f64, f64)> {
+        let (s, v) = self.stress_and_volume(e)?;
+        let r = match self.side {
+            Side::Wall(w) => Cell::wall_state(e, w).0,
+            _ => self.membrane(e)?.mean_radius(),
+        };
+        Some((s, r, v))
     }
     /// Spheres outside the confinement: centres beyond the membrane's surface, or beyond the
     /// rigid wall.
@@ -353,7 +362,7 @@ impl Cell {
                 .membrane(e)
                 .map_or(0, |m| m.spheres_outside(&e.particles)),
             Side::Wall(w) => {
-                let (r, _) = Cell::wall_state(e, w);
+                let r = Cell::wall_state(e, w).0;
                 e.particles
                     .pos
                     .iter()
@@ -369,8 +378,7 @@ impl Cell {
         let Side::Wall(w) = self.side else {
             return;
         };
-        let (r, s) = Cell::wall_state(e, w);
-        let h = Cell::z_of(e, 1) - Cell::z_of(e, 0);
+        let (r, h, s) = Cell::wall_state(e, w);
         let nc = e.walls()[w].contacts.max(servo.min_wall_contacts) as f64;
         let gain = servo.gain * 2.0 * PI * r * h / (nc * self.kn_wall * e.dt());
         e.walls_mut()[w].radial_velocity =
@@ -529,9 +537,7 @@ impl Loading {
         let fast_until = scene
             .fast_start
             .map(|f| cracks + (f.until_broken * e.bonds().len() as f64).ceil() as usize);
-        let v_start = scene.fast_start.map_or(v, |f| f.velocity);
-        e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v_start);
-        e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v_start);
+        set_platen_speed(e, scene.fast_start.map_or(v, |f| f.velocity));
         let (h0, r_surface0, r0, v0) = Loading::geometry(e, cell);
         let max_steps = ((scene.strain_limit * h0 / (2.0 * v)) / e.dt()
             * scene.servo.loading_step_margin) as u64
@@ -610,6 +616,12 @@ enum NotLoaded {
     FlewApart(u64),
 }
 
+/// Both platens moving towards each other at `v` [m/s] each (loading).
+fn set_platen_speed(e: &mut Engine, v: f64) {
+    e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
+    e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
+}
+
 /// The stop reason of a breach.
 fn breached(cell: &Cell, step: u64, n: usize) -> String {
     match cell.side {
@@ -671,8 +683,8 @@ pub fn run_test(
         Confinement::None => Side::None,
     };
     let cell = Cell::new(scene, particles, side);
-    let stage = match cell.lateral(&e) {
-        Some((s, _, v)) => Stage::Consolidation(Consolidation {
+    let stage = match cell.stress_and_volume(&e) {
+        Some((s, v)) => Stage::Consolidation(Consolidation {
             sm_c_lag: s,
             vol_ref: v,
             vol0: v,
@@ -908,7 +920,8 @@ fn consolidate(
         // k it transmits the stress of step k + 1; the platen stresses are those of step k, so
         // the membrane's stress of step k is the one it had before. The rigid wall's stress is
         // that of step k, as the platens'.
-        let (s_lat, _, v_now) = cell.lateral(e).expect("a confinement");
+        // (the stress and volume only: the mean radius is loading's, not wanted every step here)
+        let (s_lat, v_now) = cell.stress_and_volume(e).expect("a confinement");
         if let Side::Wall(_) = cell.side {
             c.sm_c_lag = s_lat;
         }
@@ -1029,9 +1042,7 @@ fn load(
         if l.fast_until
             .is_some_and(|n| cracks.tensile + cracks.shear >= n)
         {
-            let v = scene.platen_velocity;
-            e.walls_mut()[0].velocity = Vec3::new(0.0, 0.0, v);
-            e.walls_mut()[1].velocity = Vec3::new(0.0, 0.0, -v);
+            set_platen_speed(e, scene.platen_velocity);
             l.fast_until = None;
             l.fast_ended_at = Some(strain);
         }
