@@ -42,65 +42,28 @@ use std::f64::consts::PI;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
+/// Export a scene's specimen to LAMMPS (BPM package).
+#[derive(clap::Parser)]
 struct Args {
+    /// The scene file.
     scene: PathBuf,
+    /// The LAMMPS data file to write (its siblings take its name without the extension).
     out: PathBuf,
+    /// Pack cache folder (as `demae triaxial --cache`).
+    #[arg(long, default_value = "cache")]
     cache: PathBuf,
+    /// Breaking thresholds as a multiple of demae's mean strengths (so that nothing breaks).
+    #[arg(long, default_value_t = 10.0)]
     strength_factor: f64,
+    /// Bond types (log-spaced bins of Kr).
+    #[arg(long, default_value_t = 16)]
     bond_types: usize,
+    /// Atom types (radius bins).
+    #[arg(long, default_value_t = 4)]
     atom_types: usize,
+    /// Bond and contact dashpots as a fraction of critical damping.
+    #[arg(long, default_value_t = 0.1)]
     damping_ratio: f64,
-}
-
-fn parse_args() -> Result<Args, String> {
-    let mut pos = Vec::new();
-    let mut a = Args {
-        scene: PathBuf::new(),
-        out: PathBuf::new(),
-        cache: PathBuf::from("cache"),
-        strength_factor: 10.0,
-        bond_types: 16,
-        atom_types: 4,
-        damping_ratio: 0.1,
-    };
-    let mut it = std::env::args().skip(1);
-    while let Some(s) = it.next() {
-        let mut val = |name: &str| it.next().ok_or(format!("{name} needs a value"));
-        match s.as_str() {
-            "--cache" => a.cache = val("--cache")?.into(),
-            "--strength-factor" => {
-                a.strength_factor = val("--strength-factor")?
-                    .parse()
-                    .map_err(|e| format!("--strength-factor: {e}"))?
-            }
-            "--bond-types" => {
-                a.bond_types = val("--bond-types")?
-                    .parse()
-                    .map_err(|e| format!("--bond-types: {e}"))?
-            }
-            "--atom-types" => {
-                a.atom_types = val("--atom-types")?
-                    .parse()
-                    .map_err(|e| format!("--atom-types: {e}"))?
-            }
-            "--damping-ratio" => {
-                a.damping_ratio = val("--damping-ratio")?
-                    .parse()
-                    .map_err(|e| format!("--damping-ratio: {e}"))?
-            }
-            _ if s.starts_with("--") => return Err(format!("unknown option {s}")),
-            _ => pos.push(s),
-        }
-    }
-    if pos.len() != 2 {
-        return Err("usage: export_lammps SCENE.toml OUT.data [--cache DIR] [--strength-factor F] [--bond-types N] [--atom-types N] [--damping-ratio Z]".into());
-    }
-    if a.bond_types == 0 || a.atom_types == 0 {
-        return Err("--bond-types and --atom-types must be at least 1".into());
-    }
-    a.scene = pos[0].clone().into();
-    a.out = pos[1].clone().into();
-    Ok(a)
 }
 
 /// `OUT.data` → `OUT.<suffix>` (the data file's name without its extension, then the suffix).
@@ -126,7 +89,10 @@ struct BondBin {
 }
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let a = parse_args().map_err(|e| -> Box<dyn std::error::Error> { e.into() })?;
+    let a = <Args as clap::Parser>::parse();
+    if a.bond_types == 0 || a.atom_types == 0 {
+        return Err("--bond-types and --atom-types must be at least 1".into());
+    }
     let scene = Scene::from_file(&a.scene)?;
     let opts = RunOptions {
         cache: Some(a.cache.clone()),
