@@ -5,7 +5,7 @@
 //!
 //! * [`engine`] is mechanics only: spheres, linear contacts with Coulomb friction, 3D parallel bonds
 //!   (Potyondy & Cundall 2004) that break into [`engine::Crack`]s, local non-viscous damping,
-//!   explicit central-difference integration, Verlet neighbour lists fed by a kiddo k-d tree,
+//!   explicit central-difference integration, Verlet neighbour lists fed by a cell grid,
 //!   rayon parallelism that is bit-for-bit independent of the thread count.
 //! * The engine knows nothing of AE, sensors or files; observers read it through its query API.
 //! * [`run`] assembles a run from a validated [`scene::Scene`]: the specimen, the procedure

@@ -146,13 +146,83 @@ fn timestep_above_critical_is_refused_and_just_below_stays_bounded() {
     assert_eq!(e.dt(), dt);
 }
 
+/// The pairs (i < j) with |xi − xj| < ri + rj + skin found by an independent search, kiddo's k-d
+/// tree (a query of radius ri + R_max + skin, then the same test): the oracle of the grid.
+fn kiddo_pairs(pos: &[Vec3], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
+    use kiddo::{ImmutableKdTree, SquaredEuclidean};
+    let pts: Vec<[f64; 3]> = pos.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&pts).unwrap();
+    let rmax = radius.iter().cloned().fold(0.0, f64::max);
+    let mut pairs = Vec::new();
+    for i in 0..pos.len() {
+        let reach = radius[i] + rmax + skin;
+        let mut near: Vec<u32> = tree
+            .query(&pts[i])
+            .within::<SquaredEuclidean<f64>>(reach * reach)
+            .unsorted()
+            .execute()
+            .iter()
+            .map(|it| it.item)
+            .filter(|&j| {
+                let cut = radius[i] + radius[j as usize] + skin;
+                j as usize > i && (pos[j as usize] - pos[i]).norm_squared() < cut * cut
+            })
+            .collect();
+        near.sort_unstable();
+        pairs.extend(near.iter().map(|&j| (i as u32, j)));
+    }
+    pairs
+}
+
 #[test]
-fn kiddo_verlet_list_matches_brute_force() {
+fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
+    // a jittered lattice at three skins
     let p = jittered_lattice(8, 7, 6, 1e-3, 1.67, T2.rho, 0.3, 21);
     for skin in [0.0, 1e-4, 5e-4] {
         let a = neighbors::candidate_pairs(&p.pos, &p.radius, skin);
-        let b = neighbors::brute_force_pairs(&p.pos, &p.radius, skin);
-        assert_eq!(a, b, "skin {skin}");
+        assert_eq!(
+            a,
+            neighbors::brute_force_pairs(&p.pos, &p.radius, skin),
+            "skin {skin}"
+        );
+        assert_eq!(a, kiddo_pairs(&p.pos, &p.radius, skin), "skin {skin}");
+    }
+    // equal spheres on a cubic lattice whose neighbours are a hair closer than touching (pairs)
+    // or exactly touching (not pairs: the test is strict; spacing 1 keeps the coordinates exact),
+    // the centres a hair from the faces of the cells (edge 2r·(1 + 1e-9))
+    for (gap, expect) in [(-1e-12, 3 * 6 * 6 * 5), (0.0, 0)] {
+        let r = 0.5;
+        let mut q = Particles::new();
+        for k in 0..6 {
+            for j in 0..6 {
+                for i in 0..6 {
+                    let c = Vec3::new(i as f64, j as f64, k as f64) * (2.0 * r * (1.0 + gap));
+                    q.add_sphere(c, r, T2.rho);
+                }
+            }
+        }
+        let a = neighbors::candidate_pairs(&q.pos, &q.radius, 0.0);
+        assert_eq!(a, neighbors::brute_force_pairs(&q.pos, &q.radius, 0.0));
+        assert_eq!(a.len(), expect, "gap {gap}");
+    }
+    // a random cloud of mixed radii with one sphere far away (the grid then has coarser cells)
+    let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
+    let mut c = Particles::new();
+    for _ in 0..3000 {
+        let x = Vec3::new(
+            rng.random_range(0.0..0.03),
+            rng.random_range(0.0..0.03),
+            rng.random_range(0.0..0.06),
+        );
+        c.add_sphere(x, rng.random_range(1e-3..1.67e-3), T2.rho);
+    }
+    c.add_sphere(Vec3::new(5.0, -3.0, 40.0), 1e-3, T2.rho);
+    for skin in [0.0, 2e-4] {
+        let a = neighbors::candidate_pairs(&c.pos, &c.radius, skin);
+        // not a vacuous comparison: more than two candidates per sphere on average (~6,300)
+        assert!(a.len() > c.len(), "{} pairs", a.len());
+        assert_eq!(a, neighbors::brute_force_pairs(&c.pos, &c.radius, skin));
+        assert_eq!(a, kiddo_pairs(&c.pos, &c.radius, skin));
     }
 }
 

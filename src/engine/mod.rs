@@ -251,6 +251,15 @@ impl PhaseTimes {
     }
 }
 
+/// Contact buffers kept between rebuilds so that a rebuild allocates (and faults in) no new
+/// memory for them.
+#[derive(Default)]
+struct SpareContacts {
+    state: Vec<ContactState>,
+    out: Vec<PairOut>,
+    out_prev: Vec<PairOut>,
+}
+
 /// What the particle pass writes per particle.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct PStep {
@@ -309,6 +318,8 @@ pub struct Engine {
     needs_rebuild: bool,
     rebuilds: u64,
     scratch: Vec<f64>,
+    /// The contact buffers of the list before the last rebuild, reused by the next one.
+    spare: SpareContacts,
     times: PhaseTimes,
     pool: Arc<rayon::ThreadPool>,
 }
@@ -399,6 +410,7 @@ impl Engine {
             needs_rebuild: true,
             rebuilds: 0,
             scratch: Vec::new(),
+            spare: SpareContacts::default(),
             times: PhaseTimes::default(),
             pool: Arc::new(pool),
         };
@@ -760,10 +772,16 @@ impl Engine {
                 self.config.skin,
             )
         });
-        // merge old (sorted) into new (sorted)
-        let mut state = Vec::with_capacity(pairs.len());
-        let mut out = Vec::with_capacity(pairs.len());
-        let mut out_prev = Vec::with_capacity(pairs.len());
+        // merge old (sorted) into new (sorted), into the buffers the last rebuild gave up
+        let mut state = std::mem::take(&mut self.spare.state);
+        let mut out = std::mem::take(&mut self.spare.out);
+        let mut out_prev = std::mem::take(&mut self.spare.out_prev);
+        for v in [&mut out, &mut out_prev] {
+            v.clear();
+            v.reserve(pairs.len());
+        }
+        state.clear();
+        state.reserve(pairs.len());
         let mut k = 0;
         for pr in &pairs {
             while k < self.con_pair.len() && self.con_pair[k] < *pr {
@@ -790,9 +808,9 @@ impl Engine {
         self.con_energy
             .resize(pairs.len(), ContactEnergy::default());
         self.con_pair = pairs;
-        self.con_state = state;
-        self.con_out = out;
-        self.con_out_prev = out_prev;
+        self.spare.state = std::mem::replace(&mut self.con_state, state);
+        self.spare.out = std::mem::replace(&mut self.con_out, out);
+        self.spare.out_prev = std::mem::replace(&mut self.con_out_prev, out_prev);
         self.ref_pos.clone_from(&self.particles.pos);
         self.ref_rad.clone_from(&self.particles.radius);
         self.needs_rebuild = false;

@@ -1,56 +1,152 @@
-//! Neighbour search: a kiddo k-d tree feeds a Verlet list of candidate pairs with a skin.
+//! Neighbour search: a uniform cell grid feeds a Verlet list of candidate pairs with a skin.
 //!
 //! The list holds every pair (i < j) whose gap is below the skin; it is rebuilt only when some
 //! particle has moved (plus grown) by more than half the skin since the last build, so no pair can
 //! come into contact unseen in between.
 
 use super::Vec3;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use rayon::prelude::*;
 
-/// All pairs (i < j) with |xi − xj| < ri + rj + skin, sorted by (i, j).
+/// Particles per parallel task of the candidate search.
+const CHUNK: usize = 512;
+
+/// All pairs (i < j) with |xi − xj| < ri + rj + skin, sorted by (i, j): exactly the pairs of
+/// [`brute_force_pairs`] (the same test on the same expression), found through a cell grid.
 /// Deterministic: the result does not depend on the thread count.
+///
+/// The cells are cubes of edge h ≥ 2·R_max + skin, so both spheres of a candidate pair lie in the
+/// same or adjacent cells; the spheres are copied in cell order (ascending index within a cell),
+/// so each particle scans nine contiguous runs (its 3×3 rows of three cells) of that copy.
 pub fn candidate_pairs(pos: &[Vec3], radius: &[f64], skin: f64) -> Vec<(u32, u32)> {
-    if pos.len() < 2 {
+    let n = pos.len();
+    if n < 2 {
         return Vec::new();
     }
-    let pts: Vec<[f64; 3]> = pos.iter().map(|p| [p.x, p.y, p.z]).collect();
-    let tree: ImmutableKdTree<f64, 3> = match ImmutableKdTree::new_from_slice(&pts) {
-        Ok(t) => t,
-        Err(_) => return brute_force_pairs(pos, radius, skin),
+    let Some(grid) = Grid::new(pos, radius, skin) else {
+        // a non-finite position or radius: no grid can hold it
+        return brute_force_pairs(pos, radius, skin);
     };
-    let rmax = radius.iter().cloned().fold(0.0, f64::max);
-    let lists: Vec<Vec<u32>> = (0..pts.len())
+    let chunks: Vec<Vec<(u32, u32)>> = (0..n.div_ceil(CHUNK))
         .into_par_iter()
-        .map(|i| {
-            let reach = radius[i] + rmax + skin;
-            let res = tree
-                .query(&pts[i])
-                .within::<SquaredEuclidean<f64>>(reach * reach)
-                .unsorted()
-                .execute();
-            let mut out: Vec<u32> = res
-                .iter()
-                .map(|it| it.item)
-                .filter(|&j| {
-                    let j = j as usize;
-                    if j <= i {
-                        return false;
-                    }
-                    let cut = radius[i] + radius[j] + skin;
-                    (pos[j] - pos[i]).norm_squared() < cut * cut
-                })
-                .collect();
-            out.sort_unstable();
+        .map(|c| {
+            let mut out = Vec::new();
+            let mut near: Vec<u32> = Vec::new();
+            for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                near.clear();
+                grid.scan(i, pos, radius, skin, &mut near);
+                near.sort_unstable();
+                out.extend(near.iter().map(|&j| (i as u32, j)));
+            }
             out
         })
         .collect();
-    let total = lists.iter().map(Vec::len).sum();
-    let mut pairs = Vec::with_capacity(total);
-    for (i, l) in lists.iter().enumerate() {
-        pairs.extend(l.iter().map(|&j| (i as u32, j)));
+    let mut pairs = Vec::with_capacity(chunks.iter().map(Vec::len).sum());
+    for c in &chunks {
+        pairs.extend_from_slice(c);
     }
     pairs
+}
+
+/// The spheres sorted into a uniform grid of cubic cells (x fastest, then y, then z).
+struct Grid {
+    lo: Vec3,
+    h: f64,
+    dims: [usize; 3],
+    /// Cell c holds the sorted entries `start[c]..start[c + 1]`.
+    start: Vec<u32>,
+    /// Each sorted entry: the sphere's index, centre and radius.
+    idx: Vec<u32>,
+    pos: Vec<Vec3>,
+    rad: Vec<f64>,
+}
+
+impl Grid {
+    /// None when a position or radius is not finite.
+    fn new(pos: &[Vec3], radius: &[f64], skin: f64) -> Option<Grid> {
+        let n = pos.len();
+        let mut lo = Vec3::repeat(f64::INFINITY);
+        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        for x in pos {
+            lo = lo.inf(x);
+            hi = hi.sup(x);
+        }
+        let rmax = radius.iter().cloned().fold(0.0, f64::max);
+        // a margin of 1e-9 so that no rounding of the cell coordinates separates a pair by two
+        let mut h = (2.0 * rmax + skin.max(0.0)) * (1.0 + 1e-9);
+        let finite = |v: f64| v.is_finite();
+        if !(lo.iter().all(|&v| finite(v)) && hi.iter().all(|&v| finite(v)) && finite(h)) {
+            return None;
+        }
+        if radius.iter().any(|r| !r.is_finite()) {
+            return None;
+        }
+        let ext = hi - lo;
+        if h <= 0.0 {
+            h = ext.max().max(f64::MIN_POSITIVE);
+        }
+        // no more cells than about two per sphere (a sphere far from the rest makes the box large)
+        let dims = loop {
+            let d = [0, 1, 2].map(|a| (ext[a] / h) as usize + 1);
+            if (d[0] as f64) * (d[1] as f64) * (d[2] as f64) <= (2 * n + 27) as f64 {
+                break d;
+            }
+            h *= 2.0;
+        };
+        let mut g = Grid {
+            lo,
+            h,
+            dims,
+            start: vec![0; dims[0] * dims[1] * dims[2] + 1],
+            idx: vec![0; n],
+            pos: vec![Vec3::zeros(); n],
+            rad: vec![0.0; n],
+        };
+        let cells: Vec<u32> = pos.iter().map(|x| g.cell_of(x) as u32).collect();
+        for &c in &cells {
+            g.start[c as usize + 1] += 1;
+        }
+        for c in 0..g.start.len() - 1 {
+            g.start[c + 1] += g.start[c];
+        }
+        let mut cursor = g.start.clone();
+        for (i, &c) in cells.iter().enumerate() {
+            let k = cursor[c as usize] as usize;
+            cursor[c as usize] += 1;
+            g.idx[k] = i as u32;
+            g.pos[k] = pos[i];
+            g.rad[k] = radius[i];
+        }
+        Some(g)
+    }
+    fn coords(&self, x: &Vec3) -> [usize; 3] {
+        [0, 1, 2].map(|a| (((x[a] - self.lo[a]) / self.h) as usize).min(self.dims[a] - 1))
+    }
+    fn cell_of(&self, x: &Vec3) -> usize {
+        let [cx, cy, cz] = self.coords(x);
+        (cz * self.dims[1] + cy) * self.dims[0] + cx
+    }
+    /// Push every j > i with |xi − xj| < ri + rj + skin (in cell order).
+    fn scan(&self, i: usize, pos: &[Vec3], radius: &[f64], skin: f64, near: &mut Vec<u32>) {
+        let [cx, cy, cz] = self.coords(&pos[i]);
+        let [nx, ny, nz] = self.dims;
+        let (x0, x1) = (cx.saturating_sub(1), (cx + 1).min(nx - 1));
+        for z in cz.saturating_sub(1)..=(cz + 1).min(nz - 1) {
+            for y in cy.saturating_sub(1)..=(cy + 1).min(ny - 1) {
+                let row = (z * ny + y) * nx;
+                let (a, b) = (self.start[row + x0], self.start[row + x1 + 1]);
+                for k in a as usize..b as usize {
+                    let j = self.idx[k];
+                    if j as usize <= i {
+                        continue;
+                    }
+                    let cut = radius[i] + self.rad[k] + skin;
+                    if (self.pos[k] - pos[i]).norm_squared() < cut * cut {
+                        near.push(j);
+                    }
+                }
+            }
+        }
+    }
 }
 
 /// O(n²) reference: the same pairs as [`candidate_pairs`], for tests and degenerate inputs.

@@ -171,6 +171,7 @@ impl Engine {
             needs_rebuild: s.needs_rebuild,
             rebuilds: s.rebuilds,
             scratch: Vec::new(),
+            spare: Default::default(),
             times: PhaseTimes::default(),
             pool: Arc::new(pool),
         })
