@@ -269,19 +269,21 @@ fn grow_in_mould(
     //    the guess over-jammed the pack) and holds it until it has stayed within 5 % for 300 steps.
     let grow_steps = 2000u64;
     let k_grow = (1.0 / s0).powf(1.0 / grow_steps as f64);
-    let mut steps = 0u64;
     let max_steps = 12_000u64;
     let mut servo = RadiusServo::new(spec.target_stress);
-    while steps < max_steps {
-        e.step()?;
-        steps += 1;
-        let s = mould_stress(&e);
+    // all the steps in one entry into the engine's thread pool (as a test runs), the radius
+    // changes included: stepping one at a time from outside wakes the pool every step
+    let steps = e.run_with(max_steps, |e| {
+        let steps = e.steps();
+        let s = mould_stress(e);
         servo.observe(s);
         if steps.is_multiple_of(250) && log::log_enabled!(log::Level::Debug) {
             let w = e.walls();
             let a_end = std::f64::consts::PI * radius * radius;
             log::debug!(
-                "pack step {steps} stress {s:.3e} smooth {:.3e} bottom {:.3e} top {:.3e} side {:.3e}",
+                "pack step {steps} rebuilds {} dt {:.3e} stress {s:.3e} smooth {:.3e} bottom {:.3e} top {:.3e} side {:.3e}",
+                e.rebuilds(),
+                e.dt(),
                 servo.smooth,
                 -w[1].force.z / a_end,
                 w[2].force.z / a_end,
@@ -290,12 +292,15 @@ fn grow_in_mould(
         }
         if steps <= grow_steps {
             e.scale_radii(k_grow);
-            continue;
+            return true;
         }
-        if servo.hold(&mut e, false) {
-            break;
-        }
-    }
+        !servo.hold(e, false)
+    })?;
+    log::debug!(
+        "pack: {steps} steps, {} rebuilds, engine passes {:?}",
+        e.rebuilds(),
+        e.phase_times()
+    );
     Ok((e, steps))
 }
 
@@ -379,11 +384,14 @@ pub fn cylinder_pack(
         Genesis::Carved => carved(spec, threads, t0)?,
     };
     out.sort_spatially(2.0 * rmax);
+    // the spheres made afresh from their centres and radii, at rest: the growth scaled the masses
+    // and inertias step by step (not bit-equal to those of the final radii), and a pack read from
+    // the cache is made this way, so a fresh pack and a cached one are bit-identical
+    let mut fresh = Particles::new();
     for i in 0..out.len() {
-        out.vel[i] = Vec3::zeros();
-        out.angvel[i] = Vec3::zeros();
+        fresh.add_sphere(out.pos[i], out.radius[i], spec.density);
     }
-    Ok((out, report))
+    Ok((fresh, report))
 }
 
 fn carved(
@@ -447,33 +455,39 @@ fn carved(
     let press_steps = 1000u64;
     let max_steps = 8000u64;
     let mut servo = RadiusServo::new(spec.target_stress);
-    let mut steps = 0u64;
-    while steps < max_steps {
-        if steps < press_steps {
-            let f = (steps + 1) as f64 / press_steps as f64;
-            let lerp = |a: f64, b: f64| a + (b - a) * f;
-            let w = e.walls_mut();
-            w[0].shape = WallShape::Cylinder {
-                cx: 0.0,
-                cy: 0.0,
-                radius: lerp(envelope_r, spec.radius),
-            };
-            w[1].shape = WallShape::Plane {
-                point: Vec3::new(0.0, 0.0, lerp(envelope_z0, 0.0)),
-                normal: Vec3::z(),
-            };
-            w[2].shape = WallShape::Plane {
-                point: Vec3::new(0.0, 0.0, lerp(envelope_z1, spec.height)),
-                normal: -Vec3::z(),
-            };
+    // the mould's walls for the step after `steps` steps (closing during the first `press_steps`)
+    let close = |e: &mut Engine, steps: u64| {
+        if steps >= press_steps {
+            return;
         }
-        e.step()?;
-        steps += 1;
-        servo.observe(mould_stress(&e));
-        if steps >= press_steps && servo.hold(&mut e, false) {
-            break;
+        let f = (steps + 1) as f64 / press_steps as f64;
+        let lerp = |a: f64, b: f64| a + (b - a) * f;
+        let w = e.walls_mut();
+        w[0].shape = WallShape::Cylinder {
+            cx: 0.0,
+            cy: 0.0,
+            radius: lerp(envelope_r, spec.radius),
+        };
+        w[1].shape = WallShape::Plane {
+            point: Vec3::new(0.0, 0.0, lerp(envelope_z0, 0.0)),
+            normal: Vec3::z(),
+        };
+        w[2].shape = WallShape::Plane {
+            point: Vec3::new(0.0, 0.0, lerp(envelope_z1, spec.height)),
+            normal: -Vec3::z(),
+        };
+    };
+    close(&mut e, 0);
+    // all the steps in one entry into the engine's thread pool (see `grow_in_mould`)
+    let steps = e.run_with(max_steps, |e| {
+        let steps = e.steps();
+        servo.observe(mould_stress(e));
+        if steps >= press_steps && servo.hold(e, false) {
+            return false;
         }
-    }
+        close(e, steps);
+        true
+    })?;
     let coord = coordination(&e.particles.pos, &e.particles.radius);
     let mut report = pack_report(
         &e.particles,
