@@ -205,7 +205,8 @@ fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
         assert_eq!(a, neighbors::brute_force_pairs(&q.pos, &q.radius, 0.0));
         assert_eq!(a.len(), expect, "gap {gap}");
     }
-    // a random cloud of mixed radii with one sphere far away (the grid then has coarser cells)
+    // a random cloud of mixed radii with two spheres far away, 40 m and 1e200 m (the grid then
+    // has coarser cells)
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
     let mut c = Particles::new();
     for _ in 0..3000 {
@@ -217,6 +218,12 @@ fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
         c.add_sphere(x, rng.random_range(1e-3..1.67e-3), T2.rho);
     }
     c.add_sphere(Vec3::new(5.0, -3.0, 40.0), 1e-3, T2.rho);
+    c.add_sphere(Vec3::new(1e200, 0.0, 0.0), 1e-3, T2.rho);
+    // and two spheres 1e200 m apart (the cell count must not overflow): no pair
+    let mut e = Particles::new();
+    e.add_sphere(Vec3::zeros(), 1e-3, T2.rho);
+    e.add_sphere(Vec3::new(-1e200, 1e200, 0.0), 1e-3, T2.rho);
+    assert!(neighbors::candidate_pairs(&e.pos, &e.radius, 1.0).is_empty());
     for skin in [0.0, 2e-4] {
         let a = neighbors::candidate_pairs(&c.pos, &c.radius, skin);
         // not a vacuous comparison: more than two candidates per sphere on average (~6,300)

@@ -85,10 +85,11 @@ impl Grid {
             h = ext.max().max(f64::MIN_POSITIVE);
         }
         // no more cells than about two per sphere (a sphere far from the rest makes the box large)
+        // (counted in f64: a sphere at 1e200 m must not overflow the count)
         let dims = loop {
-            let d = [0, 1, 2].map(|a| (ext[a] / h) as usize + 1);
-            if (d[0] as f64) * (d[1] as f64) * (d[2] as f64) <= (2 * n + 27) as f64 {
-                break d;
+            let d = [0, 1, 2].map(|a| (ext[a] / h).floor() + 1.0);
+            if d[0] * d[1] * d[2] <= (2 * n + 27) as f64 {
+                break d.map(|v| v as usize);
             }
             h *= 2.0;
         };
