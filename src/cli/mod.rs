@@ -89,6 +89,11 @@ struct BenchArgs {
     /// Seed of the pack and the bond strengths (default: the scene's).
     #[arg(long)]
     seed: Option<u64>,
+    /// Folder of pack caches (as `demae triaxial` keeps in `cache/`): a specimen packed before
+    /// is read from it instead of packed again. Without it the specimen is packed anew and the
+    /// pack's wall time is measured (the `pack` line of `--json`).
+    #[arg(long)]
+    cache: Option<std::path::PathBuf>,
     /// Print one JSON object per run instead of a table.
     #[arg(long)]
     json: bool,
@@ -149,6 +154,23 @@ fn machine() -> String {
     )
 }
 
+/// The `pack` line of `demae bench --json`: how the specimen was made and in what wall time (the
+/// pack runs on all the machine's cores; `pack_wall_time_s` is the packing's own, from the cache's
+/// report when `cached`).
+fn pack_line(sp: &demae::run::Specimen, machine: &str) -> serde_json::Value {
+    serde_json::json!({
+        "phase": "pack",
+        "particles": sp.particles.len(),
+        "bonds": sp.bonds.len(),
+        "steps": sp.pack.steps,
+        "cached": sp.cached,
+        "wall_time_s": sp.wall_time_s,
+        "pack_wall_time_s": sp.pack.wall_time_s,
+        "threads": rayon::current_num_threads(),
+        "machine": machine,
+    })
+}
+
 fn bench(a: BenchArgs) -> anyhow::Result<()> {
     use anyhow::bail;
     if !(a.radius_min_mm > 0.2 && a.radius_min_mm <= 5.0) {
@@ -180,14 +202,26 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
     if let Some(seed) = a.seed {
         scene.seed = seed;
     }
-    let sp = demae::run::build_specimen(&scene, &demae::run::RunOptions::default())?;
-    if !a.json {
+    let opts = demae::run::RunOptions {
+        cache: a.cache.clone(),
+        ..Default::default()
+    };
+    let sp = demae::run::build_specimen(&scene, &opts)?;
+    let machine = machine();
+    if a.json {
+        println!("{}", pack_line(&sp, &machine));
+    } else {
         eprintln!(
-            "specimen: {} spheres, {} bonds, porosity {:.3}, coordination {:.2}, packed in {:.1} s",
+            "specimen: {} spheres, {} bonds, porosity {:.3}, coordination {:.2}, {} in {:.1} s",
             sp.particles.len(),
             sp.bonds.len(),
             sp.pack.porosity,
             sp.pack.mean_coordination,
+            if sp.cached {
+                "read from the cache and bonded"
+            } else {
+                "packed and bonded"
+            },
             sp.wall_time_s
         );
         println!(
@@ -203,7 +237,6 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
             "cracks"
         );
     }
-    let machine = machine();
     let mut one_thread: std::collections::HashMap<String, f64> = Default::default();
     let mut report = |r: bench::BenchResult| -> anyhow::Result<()> {
         let base = *one_thread
