@@ -168,6 +168,32 @@ fn bad_scene_values_are_refused_naming_the_key_and_value() {
         .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("--confining-mpa"));
+    // a pack cache "folder" that is a file: refused before packing, naming the flag and the path,
+    // by the triaxial test and by the bench
+    let file = d.join("not-a-folder");
+    std::fs::write(&file, "x").unwrap();
+    let good = small_scene(&tmp("bad-cache"));
+    let s = good.to_str().unwrap();
+    let triaxial = demae()
+        .args(["triaxial", s, "--quiet", "--cache"])
+        .arg(&file)
+        .arg("--out")
+        .arg(d.join("run2"))
+        .output()
+        .unwrap();
+    let bench = demae()
+        .args(["bench", "--scene", s, "--radius-min-mm", "1.5", "--cache"])
+        .arg(&file)
+        .output()
+        .unwrap();
+    for o in [triaxial, bench] {
+        assert!(!o.status.success());
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(
+            err.contains("--cache") && err.contains("not-a-folder"),
+            "{err}"
+        );
+    }
     let _ = std::fs::remove_dir_all(&d);
 }
 

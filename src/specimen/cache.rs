@@ -3,6 +3,7 @@
 
 use super::pack::{cylinder_pack, CylinderPackSpec, PackReport};
 use crate::engine::{EngineError, Particles, Vec3};
+use anyhow::Context;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -56,6 +57,9 @@ pub fn cached_pack(
     threads: Option<usize>,
 ) -> Result<(Particles, PackReport, bool), anyhow::Error> {
     let path = cache_path(dir, spec);
+    // the folder first: a bad one is refused before a pack of minutes, not after
+    let folder = |what: &str| format!("--cache {}: cannot {what} the pack cache", dir.display());
+    std::fs::create_dir_all(dir).with_context(|| folder("make the folder of"))?;
     if let Ok(text) = std::fs::read_to_string(&path) {
         match serde_json::from_str::<CachedPack>(&text) {
             Ok(c)
@@ -88,13 +92,12 @@ pub fn cached_pack(
         report,
         spheres,
     };
-    std::fs::create_dir_all(dir)?;
     // a name of this process and call: two runs packing the same spec at once do not share it
     static CALLS: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
     let n = CALLS.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let tmp = path.with_extension(format!("json.tmp.{}.{n}", std::process::id()));
-    std::fs::write(&tmp, serde_json::to_vec(&c)?)?;
-    std::fs::rename(&tmp, &path)?;
+    std::fs::write(&tmp, serde_json::to_vec(&c)?).with_context(|| folder("write"))?;
+    std::fs::rename(&tmp, &path).with_context(|| folder("write"))?;
     // rebuild from the stored numbers so that a fresh pack and a cached one are bit-identical
     let mut q = Particles::new();
     for s in &c.spheres {
