@@ -205,8 +205,8 @@ fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
         assert_eq!(a, neighbors::brute_force_pairs(&q.pos, &q.radius, 0.0));
         assert_eq!(a.len(), expect, "gap {gap}");
     }
-    // a random cloud of mixed radii with two spheres far away, 40 m and 1e200 m (the grid then
-    // has coarser cells)
+    // a random cloud of mixed radii with spheres far away, at 40 m and 1e200 m (the grid's box
+    // is then centred on the cloud, the far spheres in its edge cells)
     let mut rng = Xoshiro256PlusPlus::seed_from_u64(5);
     let mut c = Particles::new();
     for _ in 0..3000 {
@@ -218,6 +218,8 @@ fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
         c.add_sphere(x, rng.random_range(1e-3..1.67e-3), T2.rho);
     }
     c.add_sphere(Vec3::new(5.0, -3.0, 40.0), 1e-3, T2.rho);
+    // its neighbour, a pair far outside the box of cells centred on the cloud
+    c.add_sphere(Vec3::new(5.0015, -3.0, 40.0), 1e-3, T2.rho);
     c.add_sphere(Vec3::new(1e200, 0.0, 0.0), 1e-3, T2.rho);
     // and two spheres 1e200 m apart (the cell count must not overflow): no pair
     let mut e = Particles::new();
@@ -230,6 +232,7 @@ fn the_cell_grid_finds_the_pairs_of_brute_force_and_of_kiddo() {
         assert!(a.len() > c.len(), "{} pairs", a.len());
         assert_eq!(a, neighbors::brute_force_pairs(&c.pos, &c.radius, skin));
         assert_eq!(a, kiddo_pairs(&c.pos, &c.radius, skin));
+        assert!(a.contains(&(3000, 3001)), "the far pair");
     }
 }
 

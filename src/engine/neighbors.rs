@@ -84,15 +84,37 @@ impl Grid {
         if h <= 0.0 {
             h = ext.max().max(f64::MIN_POSITIVE);
         }
-        // no more cells than about two per sphere (a sphere far from the rest makes the box large)
-        // (counted in f64: a sphere at 1e200 m must not overflow the count)
-        let dims = loop {
-            let d = [0, 1, 2].map(|a| (ext[a] / h).floor() + 1.0);
-            if d[0] * d[1] * d[2] <= (2 * n + 27) as f64 {
-                break d.map(|v| v as usize);
+        // Cells of edge h over the bounding box, unless that makes more than about eight per
+        // sphere (a sphere thrown far from the rest): then a box of at most that many cells
+        // centred on the median sphere, the spheres beyond it counted in its edge cells. Clamping
+        // a cell coordinate is a contraction (two coordinates a cell apart stay at most a cell
+        // apart), so every pair still lies in the same or adjacent cells; the far spheres only
+        // share their cells with more candidates, which the distance test sorts out.
+        let want = [0, 1, 2].map(|a| (ext[a] / h).floor() + 1.0);
+        let cap = (8 * n + 27) as f64;
+        let mut dims = want;
+        if want[0] * want[1] * want[2] > cap {
+            // the largest side m (in cells) with Π min(want, m) within the cap
+            let (mut m_lo, mut m_hi) = (1.0f64, cap);
+            while m_hi - m_lo > 1.0 {
+                let m = ((m_lo + m_hi) / 2.0).floor();
+                let cells: f64 = want.iter().map(|w| w.min(m)).product();
+                if cells <= cap {
+                    m_lo = m;
+                } else {
+                    m_hi = m;
+                }
             }
-            h *= 2.0;
-        };
+            for a in 0..3 {
+                if want[a] > m_lo {
+                    dims[a] = m_lo;
+                    let mut c: Vec<f64> = pos.iter().map(|x| x[a]).collect();
+                    let (_, median, _) = c.select_nth_unstable_by(n / 2, f64::total_cmp);
+                    lo[a] = *median - 0.5 * m_lo * h;
+                }
+            }
+        }
+        let dims = dims.map(|v| v as usize);
         let mut g = Grid {
             lo,
             h,
@@ -119,6 +141,7 @@ impl Grid {
         }
         Some(g)
     }
+    /// The cell coordinates of a point, clamped into the grid (`as` saturates below at 0).
     fn coords(&self, x: &Vec3) -> [usize; 3] {
         [0, 1, 2].map(|a| (((x[a] - self.lo[a]) / self.h) as usize).min(self.dims[a] - 1))
     }
