@@ -260,6 +260,14 @@ struct SpareContacts {
     out_prev: Vec<PairOut>,
 }
 
+/// The buffer kept in `spare`, emptied, with room for `n` items.
+fn reuse<T>(spare: &mut Vec<T>, n: usize) -> Vec<T> {
+    let mut v = std::mem::take(spare);
+    v.clear();
+    v.reserve(n);
+    v
+}
+
 /// What the particle pass writes per particle.
 #[derive(Debug, Clone, Copy, Default, serde::Serialize, serde::Deserialize)]
 struct PStep {
@@ -773,15 +781,9 @@ impl Engine {
             )
         });
         // merge old (sorted) into new (sorted), into the buffers the last rebuild gave up
-        let mut state = std::mem::take(&mut self.spare.state);
-        let mut out = std::mem::take(&mut self.spare.out);
-        let mut out_prev = std::mem::take(&mut self.spare.out_prev);
-        for v in [&mut out, &mut out_prev] {
-            v.clear();
-            v.reserve(pairs.len());
-        }
-        state.clear();
-        state.reserve(pairs.len());
+        let mut state = reuse(&mut self.spare.state, pairs.len());
+        let mut out = reuse(&mut self.spare.out, pairs.len());
+        let mut out_prev = reuse(&mut self.spare.out_prev, pairs.len());
         let mut k = 0;
         for pr in &pairs {
             while k < self.con_pair.len() && self.con_pair[k] < *pr {

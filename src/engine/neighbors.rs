@@ -61,24 +61,21 @@ struct Grid {
 }
 
 impl Grid {
-    /// None when a position or radius is not finite.
+    /// None when a position, a radius or the skin is not finite.
     fn new(pos: &[Vec3], radius: &[f64], skin: f64) -> Option<Grid> {
         let n = pos.len();
-        let mut lo = Vec3::repeat(f64::INFINITY);
-        let mut hi = Vec3::repeat(f64::NEG_INFINITY);
+        let finite = pos.iter().all(|x| x.iter().all(|v| v.is_finite()))
+            && radius.iter().all(|r| r.is_finite());
+        // a margin of 1e-9 so that no rounding of the cell coordinates separates a pair by two
+        let rmax = radius.iter().cloned().fold(0.0, f64::max);
+        let mut h = (2.0 * rmax + skin.max(0.0)) * (1.0 + 1e-9);
+        if !(finite && h.is_finite()) {
+            return None;
+        }
+        let (mut lo, mut hi) = (pos[0], pos[0]);
         for x in pos {
             lo = lo.inf(x);
             hi = hi.sup(x);
-        }
-        let rmax = radius.iter().cloned().fold(0.0, f64::max);
-        // a margin of 1e-9 so that no rounding of the cell coordinates separates a pair by two
-        let mut h = (2.0 * rmax + skin.max(0.0)) * (1.0 + 1e-9);
-        let finite = |v: f64| v.is_finite();
-        if !(lo.iter().all(|&v| finite(v)) && hi.iter().all(|&v| finite(v)) && finite(h)) {
-            return None;
-        }
-        if radius.iter().any(|r| !r.is_finite()) {
-            return None;
         }
         let ext = hi - lo;
         if h <= 0.0 {

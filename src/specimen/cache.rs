@@ -98,10 +98,7 @@ pub fn cached_pack(
     let tmp = path.with_extension(format!("json.tmp.{}.{n}", std::process::id()));
     std::fs::write(&tmp, serde_json::to_vec(&c)?).with_context(|| folder("write"))?;
     std::fs::rename(&tmp, &path).with_context(|| folder("write"))?;
-    // rebuild from the stored numbers so that a fresh pack and a cached one are bit-identical
-    let mut q = Particles::new();
-    for s in &c.spheres {
-        q.add_sphere(Vec3::new(s[0], s[1], s[2]), s[3], spec.density);
-    }
-    Ok((q, c.report, false))
+    // `cylinder_pack` made its spheres from these centres and radii as the read above does: a
+    // fresh pack and a cached one are bit-identical
+    Ok((p, c.report, false))
 }
