@@ -84,6 +84,13 @@ pub struct SpecimenSection {
     /// "carved" (a larger vessel packed, the cylinder carved out) or "mould" (grown in the mould).
     #[serde(default = "genesis")]
     pub genesis: String,
+    /// "drawn" (the spheres numbered as their places were drawn) or "spatial" (along the cells of
+    /// space: a faster pack, another realisation of it).
+    #[serde(default = "placement")]
+    pub placement: String,
+}
+fn placement() -> String {
+    "drawn".into()
 }
 fn genesis() -> String {
     "mould".into()
@@ -566,6 +573,10 @@ pub struct Scene {
     pub pack_stress: f64,
     pub porosity_guess: f64,
     pub genesis: crate::specimen::pack::Genesis,
+    /// `[specimen] placement`: the spheres' numbering while they grow (left out of the echo
+    /// when `drawn`, the default).
+    #[serde(skip_serializing_if = "crate::specimen::pack::Placement::is_drawn")]
+    pub placement: crate::specimen::pack::Placement,
     pub contact: crate::engine::ContactModel,
     pub bond: crate::engine::BondModel,
     pub gap_ratio: f64,
@@ -807,6 +818,15 @@ impl Scene {
             s.genesis.parse().map_err(|why: String| {
                 invalid(path, "specimen.genesis", format!("{:?}", s.genesis), &why)
             })?;
+        let placement: crate::specimen::pack::Placement =
+            s.placement.parse().map_err(|why: String| {
+                invalid(
+                    path,
+                    "specimen.placement",
+                    format!("{:?}", s.placement),
+                    &why,
+                )
+            })?;
         let c = &f.contact;
         let b = &f.bond;
         let e = &f.engine;
@@ -873,6 +893,7 @@ impl Scene {
             pack_stress: pos("specimen.pack_stress_mpa", s.pack_stress_mpa)? * 1e6,
             porosity_guess: s.porosity_guess,
             genesis,
+            placement,
             contact: contact_model(c, path)?,
             bond: bond_model(b, path)?,
             gap_ratio: nonneg("bond.gap_ratio", b.gap_ratio)?,
@@ -1005,6 +1026,7 @@ impl Scene {
             target_stress: self.pack_stress,
             seed: self.seed,
             genesis: self.genesis,
+            placement: self.placement,
         }
     }
 }

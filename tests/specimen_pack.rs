@@ -1,6 +1,6 @@
 //! The cylinder pack: reproducible by seed, inside the cylinder, dense, and cached.
 use demae::specimen::cache::{cache_path, cached_pack};
-use demae::specimen::pack::{cylinder_pack, CylinderPackSpec, Genesis};
+use demae::specimen::pack::{cylinder_pack, CylinderPackSpec, Genesis, Placement};
 
 fn small_spec(seed: u64) -> CylinderPackSpec {
     CylinderPackSpec {
@@ -15,6 +15,7 @@ fn small_spec(seed: u64) -> CylinderPackSpec {
         target_stress: 0.1e6,
         seed,
         genesis: Genesis::Mould,
+        placement: Placement::Drawn,
     }
 }
 
@@ -109,6 +110,7 @@ fn packs_are_cached_by_their_parameters() {
 fn carved_spec(seed: u64) -> CylinderPackSpec {
     CylinderPackSpec {
         genesis: Genesis::Carved,
+        placement: Placement::Drawn,
         ..small_spec(seed)
     }
 }
@@ -251,6 +253,82 @@ fn the_scene_names_the_genesis_and_refuses_a_bad_one() {
     assert_ne!(
         cache_path(dir, &s.pack_spec()),
         cache_path(dir, &m.pack_spec())
+    );
+}
+
+/// `[specimen] placement = "spatial"` numbers the spheres in space while they grow: the same
+/// spheres drawn at the same places, another realisation of the pack. So it is reproducible for
+/// any thread count, has as many spheres, all inside the mould, and a porosity from the same
+/// distribution as the drawn order's (within three standard deviations of five seeds' packs);
+/// the drawn order's cache key is the one it had before the option existed (the spec's JSON
+/// leaves the default out), the spatial one has its own; the scene names it and refuses a bad one.
+#[test]
+fn spatial_placement_is_another_realisation_of_the_same_pack() {
+    let spatial = |seed| CylinderPackSpec {
+        placement: Placement::Spatial,
+        ..small_spec(seed)
+    };
+    let (a, ra) = cylinder_pack(&spatial(3), Some(1)).unwrap();
+    let (b, _) = cylinder_pack(&spatial(3), Some(2)).unwrap();
+    assert!(
+        a.pos == b.pos && a.radius == b.radius,
+        "any thread count: the same pack"
+    );
+    let (d, rd) = cylinder_pack(&small_spec(3), Some(2)).unwrap();
+    assert_eq!(a.len(), d.len(), "the same spheres are drawn");
+    assert!(
+        a.pos != d.pos,
+        "summed in another order: another realisation"
+    );
+    let r = small_spec(3).radius;
+    for i in 0..a.len() {
+        let x = a.pos[i];
+        assert!((x.x * x.x + x.y * x.y).sqrt() + a.radius[i] <= r + 1e-4 * a.radius[i]);
+    }
+    let phi: Vec<f64> = (3..8)
+        .map(|seed| {
+            cylinder_pack(&small_spec(seed), Some(2))
+                .unwrap()
+                .1
+                .porosity
+        })
+        .collect();
+    let mean = phi.iter().sum::<f64>() / 5.0;
+    let sd = (phi.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / 4.0).sqrt();
+    assert!(
+        (ra.porosity - mean).abs() < 3.0 * sd,
+        "spatial {} against drawn {mean} ± {sd} ({phi:?}; seed 3 drawn {})",
+        ra.porosity,
+        rd.porosity
+    );
+    assert_eq!(ra.placement, Placement::Spatial);
+    let json = serde_json::to_string(&small_spec(3)).unwrap();
+    assert!(!json.contains("placement"), "{json}");
+    let dir = std::path::Path::new("/nonexistent");
+    assert_ne!(
+        cache_path(dir, &small_spec(3)),
+        cache_path(dir, &spatial(3))
+    );
+
+    use demae::scene::Scene;
+    let path = "specimens/argillaceous-sandstone-table2.toml";
+    let text = std::fs::read_to_string(path).unwrap();
+    let s = Scene::from_toml(&text, path).unwrap();
+    assert_eq!(s.pack_spec().placement, Placement::Drawn, "the default");
+    let with = |v: &str| {
+        text.replace(
+            "genesis = \"mould\"",
+            &format!("genesis = \"mould\"\nplacement = \"{v}\""),
+        )
+    };
+    let sp = Scene::from_toml(&with("spatial"), path).unwrap();
+    assert_eq!(sp.pack_spec().placement, Placement::Spatial);
+    let e = Scene::from_toml(&with("sorted"), path)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("specimen.placement") && e.contains("sorted"),
+        "{e}"
     );
 }
 

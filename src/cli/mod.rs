@@ -89,6 +89,10 @@ struct BenchArgs {
     /// Seed of the pack and the bond strengths (default: the scene's).
     #[arg(long)]
     seed: Option<u64>,
+    /// The spheres' numbering while the pack grows, `drawn` or `spatial` (default: the scene's
+    /// `[specimen] placement`): `spatial` packs faster, another realisation of the same pack.
+    #[arg(long)]
+    placement: Option<demae::specimen::pack::Placement>,
     /// Folder of pack caches (as `demae triaxial` keeps in `cache/`): a specimen packed before
     /// is read from it instead of packed again. Without it the specimen is packed anew and the
     /// pack's wall time is measured (the `pack` line of `--json`).
@@ -201,6 +205,9 @@ fn bench(a: BenchArgs) -> anyhow::Result<()> {
         .map_err(|e| anyhow::anyhow!("--radius-min-mm: {e}"))?;
     if let Some(seed) = a.seed {
         scene.seed = seed;
+    }
+    if let Some(placement) = a.placement {
+        scene.placement = placement;
     }
     let opts = demae::run::RunOptions {
         cache: a.cache.clone(),

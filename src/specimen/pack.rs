@@ -80,6 +80,46 @@ impl std::str::FromStr for Genesis {
     }
 }
 
+/// The order the spheres are numbered in while they grow: the order their places were drawn
+/// (`drawn`, the default, the packs every calibration so far was made on) or along the cells of
+/// space (`spatial`: neighbours close in memory, so the growth's passes read them from cache: the
+/// 95k-sphere specimen packs ~1.5x faster). The same spheres at the same places either way; the
+/// forces are then summed in another order, so the growth ends in another realisation of the same
+/// pack (measured on the paper's specimen: porosity 0.3933 against 0.3931, q_peak 2.4-3.5 % higher
+/// at each of the four pressures, within the 2.9 % seed-to-seed spread). The finished pack is
+/// numbered in space either way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Placement {
+    #[default]
+    Drawn,
+    Spatial,
+}
+
+impl Placement {
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Placement::Drawn => "drawn",
+            Placement::Spatial => "spatial",
+        }
+    }
+    /// The default (so that a spec, its cache key and the scene echo leave it out).
+    pub fn is_drawn(&self) -> bool {
+        *self == Placement::Drawn
+    }
+}
+
+impl std::str::FromStr for Placement {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "drawn" => Ok(Placement::Drawn),
+            "spatial" => Ok(Placement::Spatial),
+            _ => Err("must be \"drawn\" or \"spatial\"".into()),
+        }
+    }
+}
+
 /// Margin of the carved genesis's vessel beyond the specimen, on the side and at each end, in
 /// largest sphere diameters: the layering a rigid wall imposes on a random pack decays within
 /// about three diameters, so the material carved from ≥ 3 d_max inside the vessel has none.
@@ -105,6 +145,10 @@ pub struct CylinderPackSpec {
     pub seed: u64,
     /// Carved from a larger vessel (default) or grown in the mould.
     pub genesis: Genesis,
+    /// The spheres' numbering while they grow (left out of the cache key when `drawn`, so that
+    /// the packs cached before the option keep their keys).
+    #[serde(skip_serializing_if = "Placement::is_drawn")]
+    pub placement: Placement,
 }
 
 /// What the packing produced, for the run's summary (its `pack` object) and the pack cache.
@@ -144,6 +188,9 @@ pub struct PackReport {
     /// "carved" or "mould".
     #[serde(default)]
     pub genesis: Genesis,
+    /// "spatial" when the spheres grew numbered in space (absent: "drawn").
+    #[serde(default, skip_serializing_if = "Placement::is_drawn")]
+    pub placement: Placement,
     /// Carved: the spheres in the vessel.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub vessel_particles: Option<usize>,
@@ -256,6 +303,11 @@ fn grow_in_mould(
         };
         let z = rng.random_range(r..(height - r));
         p.add_sphere(Vec3::new(x, y, z), r, spec.density);
+    }
+    if spec.placement == Placement::Spatial {
+        // numbered in space rather than in the order they were drawn, so that the growth's
+        // passes read neighbours from cache (the rebuild keeps no order of its own)
+        p.sort_spatially(2.0 * rmax * s0);
     }
     let mut e = Engine::new(
         p,
@@ -608,6 +660,7 @@ fn pack_report(
         steps,
         wall_time_s: wall,
         genesis: spec.genesis,
+        placement: spec.placement,
         vessel_particles: None,
         vessel_coordination_by_radius: None,
         vessel_coordination_by_height: None,
