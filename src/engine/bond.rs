@@ -73,8 +73,7 @@ pub struct Bond {
     pub mt: f64,
     /// Bending moment on j [N·m], in the contact plane.
     pub mb: Vec3,
-    /// Unit normal (from i towards j) at the break; zero while the bond holds (it is written
-    /// when the bond breaks, for the crack record, not in every step).
+    /// Unit normal (from i towards j) at the last update.
     pub normal: Vec3,
     pub broken: bool,
 }
@@ -182,63 +181,6 @@ pub(crate) fn rotate_into_plane(v: Vec3, n: &Vec3, spin: f64) -> Vec3 {
     }
 }
 
-/// The failure test of P&C 2004 as [`Bond::sigma`], [`Bond::tau`] and [`Bond::tau_c`] evaluate
-/// it: tensile when σ ≥ σ_c, else shear when τ ≥ τ_c (a NaN breaks nothing).
-#[inline]
-pub(crate) fn failure(b: &Bond) -> BondEvent {
-    if b.sigma() >= b.sigma_c {
-        BondEvent::Tensile
-    } else if b.tau() >= b.tau_c() {
-        BondEvent::Shear
-    } else {
-        BondEvent::None
-    }
-}
-
-/// Constants of a bond's failure test, derived from its own fields, that let the step decide
-/// "intact" without the test's four divisions and two square roots: 1/Ā, (β̄R̄/Ī)² and β̄R̄/J̄.
-#[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub(crate) struct BondCheck {
-    inv_a: f64,
-    cs2: f64,
-    ct: f64,
-}
-
-/// Relative margin of [`BondCheck::surely_intact`]: far above the rounding of either form of the
-/// test (each term within ~10 ulp, 2e-15 relative, of the exact evaluation's).
-const CHECK_MARGIN: f64 = 1e-12;
-
-impl BondCheck {
-    pub(crate) fn of(b: &Bond) -> Self {
-        let cs = b.moment_factor * b.radius / b.inertia();
-        BondCheck {
-            inv_a: 1.0 / b.area(),
-            cs2: cs * cs,
-            ct: b.moment_factor * b.radius / b.polar(),
-        }
-    }
-
-    /// True only when [`failure`] would find the bond intact: σ and τ below their strengths by
-    /// more than [`CHECK_MARGIN`] of the terms, compared through products and squares. Near
-    /// the strengths, or with a NaN, it says false and the exact test decides, so the decision
-    /// is always [`failure`]'s, bit for bit.
-    #[inline]
-    pub(crate) fn surely_intact(&self, b: &Bond) -> bool {
-        let s1 = b.fn_ * self.inv_a;
-        // tension: σ = F̄n/Ā + β̄|M̄b|R̄/Ī < σ_c ⇔ (β̄R̄/Ī)²|M̄b|² < (σ_c − F̄n/Ā)², the bracket > 0;
-        // every term is below |σ_c| + |F̄n/Ā| when the test passes
-        let ys = b.sigma_c - s1 - CHECK_MARGIN * (b.sigma_c.abs() + s1.abs());
-        if !(ys > 0.0 && self.cs2 * b.mb.norm_squared() < ys * ys) {
-            return false;
-        }
-        // shear: τ = |F̄s|/Ā + β̄|M̄t|R̄/J̄ < τ_c = c̄ − (F̄n/Ā)·tan φ̄, every term below |c̄| + |F̄n/Ā·tan φ̄|
-        let st = s1 * b.tan_phi;
-        let w =
-            b.cohesion - st - CHECK_MARGIN * (b.cohesion.abs() + st.abs()) - self.ct * b.mt.abs();
-        w > 0.0 && b.fs.norm_squared() * (self.inv_a * self.inv_a) < w * w
-    }
-}
-
 /// What a bond did in one step: its force and moment on particle j and the contact point.
 #[derive(Debug, Clone, Copy, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PairOut {
@@ -251,7 +193,6 @@ pub struct PairOut {
 }
 
 /// Result of a bond update.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum BondEvent {
     None,
     Tensile,
@@ -264,7 +205,6 @@ pub(crate) enum BondEvent {
 #[inline]
 pub(crate) fn update_bond(
     b: &mut Bond,
-    check: &BondCheck,
     xi: &Vec3,
     xj: &Vec3,
     ri: f64,
@@ -280,6 +220,7 @@ pub(crate) fn update_bond(
     let n = d / dist;
     // contact point: midway across the gap (or overlap) along the line of centres
     let point = xi + n * (ri + 0.5 * (dist - ri - rj));
+    b.normal = n;
     let ci = point - xi;
     let cj = point - xj;
     let vrel = (vj + wj.cross(&cj)) - (vi + wi.cross(&ci));
@@ -297,14 +238,15 @@ pub(crate) fn update_bond(
     let wt = wrel.dot(&n);
     b.mt -= b.ks * polar * wt * dt;
     b.mb -= (wrel - n * wt) * (b.kn * inertia * dt);
-    let event = if check.surely_intact(b) {
-        BondEvent::None
+    let event = if b.sigma() >= b.sigma_c {
+        BondEvent::Tensile
+    } else if b.tau() >= b.tau_c() {
+        BondEvent::Shear
     } else {
-        failure(b)
+        BondEvent::None
     };
     if !matches!(event, BondEvent::None) {
         b.broken = true;
-        b.normal = n;
         return (
             PairOut {
                 f: Vec3::zeros(),
@@ -322,109 +264,4 @@ pub(crate) fn update_bond(
         },
         BondEvent::None,
     )
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::rngs::Xoshiro256PlusPlus;
-    use rand::{RngExt, SeedableRng};
-
-    /// The step's decision: the fast test, then the exact one where it cannot tell.
-    fn decided(b: &Bond) -> BondEvent {
-        if BondCheck::of(b).surely_intact(b) {
-            BondEvent::None
-        } else {
-            failure(b)
-        }
-    }
-
-    fn bond(rng: &mut Xoshiro256PlusPlus, beta: f64, phi: Option<f64>) -> Bond {
-        let model = BondModel {
-            modulus: 20e9,
-            stiffness_ratio: 2.5,
-            radius_multiplier: 1.0,
-            tensile_strength: (10e6, 2e6),
-            cohesion: (30e6, 5e6),
-            friction_angle: phi,
-            moment_factor: beta,
-        };
-        let (ri, rj) = (
-            rng.random_range(1e-3..1.67e-3),
-            rng.random_range(1e-3..1.67e-3),
-        );
-        let mut b = Bond::new(
-            0,
-            1,
-            ri,
-            rj,
-            &model,
-            rng.random_range(5e6..15e6),
-            rng.random_range(20e6..40e6),
-        );
-        // forces and moments of either sign, from unloaded to about twice what breaks the bond
-        let (a, i, j) = (b.area(), b.inertia(), b.polar());
-        let load = rng.random_range(0.0..1.0f64).powi(2);
-        let s =
-            |rng: &mut Xoshiro256PlusPlus, scale: f64| rng.random_range(-1.0..1.0) * load * scale;
-        b.fn_ = s(rng, 15e6 * a);
-        b.fs = Vec3::new(s(rng, 30e6 * a), s(rng, 30e6 * a), s(rng, 30e6 * a));
-        b.mt = s(rng, 30e6 * j / b.radius);
-        b.mb = Vec3::new(
-            s(rng, 15e6 * i / b.radius),
-            s(rng, 15e6 * i / b.radius),
-            s(rng, 15e6 * i / b.radius),
-        );
-        b
-    }
-
-    /// The fast "surely intact" test never changes the failure decision of P&C's exact test:
-    /// on random bonds from unloaded to twice their strength, with and without the moment terms
-    /// and the bond friction angle; on bonds whose σ or τ equals its strength to the last bit
-    /// and one ulp either side; and on NaN and infinite forces. It must also decide most
-    /// clearly intact bonds on its own, or the step saves nothing.
-    #[test]
-    fn the_fast_failure_test_decides_as_the_exact_one() {
-        let mut rng = Xoshiro256PlusPlus::seed_from_u64(7);
-        let (mut intact, mut fast) = (0, 0);
-        for k in 0..200_000 {
-            let beta = [1.0, 0.0, 0.35][k % 3];
-            let phi = [None, Some(0.5)][k % 2];
-            let mut b = bond(&mut rng, beta, phi);
-            match k % 10 {
-                // σ exactly at σ_c, then one ulp below and above (tensile, then not)
-                7 => b.sigma_c = [b.sigma(), b.sigma().next_down(), b.sigma().next_up()][k % 3],
-                // τ exactly at τ_c: move the cohesion so that τ_c = τ, and one ulp around
-                8 => {
-                    let t = b.tau();
-                    b.cohesion = t + b.fn_ / b.area() * b.tan_phi;
-                    b.cohesion = [b.cohesion, b.cohesion.next_down(), b.cohesion.next_up()][k % 3];
-                    b.sigma_c = 1e12;
-                }
-                9 => {
-                    let v = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][k % 3];
-                    match k % 4 {
-                        0 => b.fn_ = v,
-                        1 => b.fs.y = v,
-                        2 => b.mt = v,
-                        _ => b.mb.z = v,
-                    }
-                }
-                _ => {}
-            }
-            let exact = failure(&b);
-            assert_eq!(decided(&b), exact, "bond {k}: {b:?}");
-            if exact == BondEvent::None && k % 10 < 7 {
-                intact += 1;
-                fast += BondCheck::of(&b).surely_intact(&b) as usize;
-            }
-        }
-        // the random bonds (7 in 10) that hold: most, and the fast test must decide nearly all
-        // (it defers only within 1e-12 of a strength, which random loads almost never reach)
-        assert!(intact > 70_000, "{intact} intact random bonds of 140,000");
-        assert!(
-            fast as f64 >= 0.9999 * intact as f64,
-            "the fast test decided {fast} of {intact}"
-        );
-    }
 }

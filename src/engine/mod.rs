@@ -27,7 +27,7 @@ pub use snapshot::EngineSnapshot;
 pub use state::Particles;
 pub use wall::{Wall, WallShape};
 
-use bond::{update_bond, BondCheck, BondEvent};
+use bond::{update_bond, BondEvent};
 use contact::{update_linear, update_pair, ContactEnergy};
 use neighbors::Csr;
 use rayon::prelude::*;
@@ -289,8 +289,6 @@ const MIN_LEN: usize = 1024;
 pub struct Engine {
     pub particles: Particles,
     bonds: Vec<Bond>,
-    /// the constants of each bond's fast failure test (derived from `bonds`, not saved)
-    bond_check: Vec<BondCheck>,
     bond_out: Vec<PairOut>,
     bond_out_prev: Vec<PairOut>,
     bond_flag: Vec<u8>,
@@ -384,7 +382,6 @@ impl Engine {
         bond_csr.rebuild(n, bonds.iter().map(|b| (b.i, b.j)));
         let mut e = Engine {
             particles,
-            bond_check: bonds.iter().map(BondCheck::of).collect(),
             bonds,
             bond_out: vec![PairOut::default(); nb],
             bond_out_prev: vec![PairOut::default(); nb],
@@ -903,12 +900,11 @@ impl Engine {
         let p = &self.particles;
         self.bonds
             .par_iter_mut()
-            .zip(self.bond_check.par_iter())
             .zip(self.bond_out.par_iter_mut())
             .zip(self.bond_flag.par_iter_mut())
             .zip(self.bond_energy.par_iter_mut())
             .with_min_len(MIN_LEN)
-            .map(|((((b, check), out), flag), en)| {
+            .map(|(((b, out), flag), en)| {
                 if b.broken {
                     // its slots hold what the step of the break left (and stay as they are
                     // once cleared): written only to clear them, not in every step
@@ -924,7 +920,6 @@ impl Engine {
                 let (i, j) = (b.i as usize, b.j as usize);
                 let (o, ev) = update_bond(
                     b,
-                    check,
                     &p.pos[i],
                     &p.pos[j],
                     p.radius[i],

@@ -137,7 +137,6 @@ impl Engine {
             .map_err(|e| EngineError::ThreadPool(e.to_string()))?;
         Ok(Engine {
             particles: s.particles,
-            bond_check: s.bonds.iter().map(bond::BondCheck::of).collect(),
             bonds: s.bonds,
             bond_out: s.bond_out,
             bond_out_prev: s.bond_out_prev,
