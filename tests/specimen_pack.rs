@@ -314,13 +314,20 @@ fn spatial_placement_is_another_realisation_of_the_same_pack() {
     let path = "specimens/argillaceous-sandstone-table2.toml";
     let text = std::fs::read_to_string(path).unwrap();
     let s = Scene::from_toml(&text, path).unwrap();
-    assert_eq!(s.pack_spec().placement, Placement::Drawn, "the default");
-    let with = |v: &str| {
-        text.replace(
-            "genesis = \"mould\"",
-            &format!("genesis = \"mould\"\nplacement = \"{v}\""),
-        )
-    };
+    assert_eq!(
+        s.pack_spec().placement,
+        Placement::Drawn,
+        "as the scene says"
+    );
+    let with = |v: &str| text.replace("placement = \"drawn\"", &format!("placement = \"{v}\""));
+    let absent = text.replace("placement = \"drawn\"", "");
+    assert_ne!(absent, text);
+    let d = Scene::from_toml(&absent, path).unwrap();
+    assert_eq!(
+        d.pack_spec().placement,
+        Placement::Drawn,
+        "absent: the default"
+    );
     let sp = Scene::from_toml(&with("spatial"), path).unwrap();
     assert_eq!(sp.pack_spec().placement, Placement::Spatial);
     let e = Scene::from_toml(&with("sorted"), path)

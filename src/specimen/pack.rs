@@ -83,7 +83,7 @@ impl std::str::FromStr for Genesis {
 /// The order the spheres are numbered in while they grow: the order their places were drawn
 /// (`drawn`, the default, the packs every calibration so far was made on) or along the cells of
 /// space (`spatial`: neighbours close in memory, so the growth's passes read them from cache: the
-/// 95k-sphere specimen packs ~1.5x faster). The same spheres at the same places either way; the
+/// 95k-sphere specimen packs 1.5-1.7x faster). The same spheres at the same places either way; the
 /// forces are then summed in another order, so the growth ends in another realisation of the same
 /// pack (measured on the paper's specimen: porosity 0.3933 against 0.3931, q_peak 2.4-3.5 % higher
 /// at each of the four pressures, within the 2.9 % seed-to-seed spread). The finished pack is
@@ -97,12 +97,6 @@ pub enum Placement {
 }
 
 impl Placement {
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Placement::Drawn => "drawn",
-            Placement::Spatial => "spatial",
-        }
-    }
     /// The default (so that a spec, its cache key and the scene echo leave it out).
     pub fn is_drawn(&self) -> bool {
         *self == Placement::Drawn
