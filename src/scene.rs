@@ -814,19 +814,8 @@ impl Scene {
                 "must be in [0.3, 0.6)",
             ));
         }
-        let genesis: crate::specimen::pack::Genesis =
-            s.genesis.parse().map_err(|why: String| {
-                invalid(path, "specimen.genesis", format!("{:?}", s.genesis), &why)
-            })?;
-        let placement: crate::specimen::pack::Placement =
-            s.placement.parse().map_err(|why: String| {
-                invalid(
-                    path,
-                    "specimen.placement",
-                    format!("{:?}", s.placement),
-                    &why,
-                )
-            })?;
+        let genesis = named(path, "specimen.genesis", &s.genesis)?;
+        let placement = named(path, "specimen.placement", &s.placement)?;
         let c = &f.contact;
         let b = &f.bond;
         let e = &f.engine;
@@ -1138,6 +1127,18 @@ fn invalid(path: &str, key: &str, value: impl std::fmt::Display, why: &str) -> S
     }
 }
 
+/// A key whose value is one of a few names (its type's `FromStr` says which): the error names
+/// the key, the value as written and the names allowed.
+fn named<T: std::str::FromStr<Err = String>>(
+    path: &str,
+    key: &str,
+    value: &str,
+) -> Result<T, SceneError> {
+    value
+        .parse()
+        .map_err(|why: String| invalid(path, key, format!("{value:?}"), &why))
+}
+
 fn finite(path: &str, key: &str, v: f64) -> Result<f64, SceneError> {
     if v.is_finite() {
         Ok(v)
@@ -1248,14 +1249,7 @@ fn output_settings(o: &OutputSection, path: &str) -> Result<OutputSettings, Scen
             "must be at least 1 (a ParaView frame every N records)",
         ));
     }
-    let color: McapColor = o.mcap_color.parse().map_err(|why: String| {
-        invalid(
-            path,
-            "output.mcap_color",
-            format!("{:?}", o.mcap_color),
-            &why,
-        )
-    })?;
+    let color: McapColor = named(path, "output.mcap_color", &o.mcap_color)?;
     Ok(OutputSettings {
         record_every: o.record_every,
         plots: o.plots,
