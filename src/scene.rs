@@ -171,6 +171,9 @@ pub struct CellSection {
     pub membrane_contact_modulus_gpa: f64,
     /// Edge of the membrane's triangles [mm]; default the mean sphere diameter.
     pub membrane_facet_mm: Option<f64>,
+    /// Edge of the membrane's triangles in mean sphere diameters (R_min·(1 + ratio)): it follows
+    /// the resolution; default 1. Not with `membrane_facet_mm`.
+    pub membrane_facet_diameters: Option<f64>,
     /// What holds σ3 on the specimen's side: "membrane" or "rigid_wall" ([`Lateral`]).
     pub lateral: String,
 }
@@ -182,6 +185,7 @@ impl Default for CellSection {
             membrane_thickness_mm: 0.5,
             membrane_contact_modulus_gpa: 1.0,
             membrane_facet_mm: None,
+            membrane_facet_diameters: None,
             lateral: "membrane".into(),
         }
     }
@@ -498,7 +502,7 @@ impl std::str::FromStr for McapColor {
 }
 
 /// The named numerical settings of [`Scene::with_preset`]: `fine` is the speed/accuracy study's
-/// reference (safety 0.5, platens at 5 mm/s); `paper` the scene's own; `fast` safety 0.95;
+/// reference (safety 0.5, platens at 5 mm/s throughout); `paper` the scene's own; `fast` safety 0.95;
 /// `balanced` safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of
 /// the bonds have broken, membrane facets of 1.5 mean sphere diameters.
 pub const PRESETS: [&str; 4] = ["fast", "paper", "balanced", "fine"];
@@ -591,9 +595,14 @@ pub struct Scene {
     pub membrane_modulus: f64,
     pub membrane_thickness: f64,
     pub membrane_contact_modulus: f64,
-    /// Edge of the membrane's triangles [m]; None: the mean sphere diameter (it follows the
-    /// resolution).
+    /// Edge of the membrane's triangles [m]; None: [`Scene::membrane_facet_diameters`] mean
+    /// sphere diameters (it follows the resolution).
     pub membrane_facet: Option<f64>,
+    /// `[cell] membrane_facet_diameters`: the edge in mean sphere diameters R_min·(1 + ratio)
+    /// when no `membrane_facet` is given; None: 1. Left out of the scene's encoding when absent
+    /// (a scene's hash is the one it had before the key existed).
+    #[serde(skip_serializing_if = "Option::is_none", default)]
+    pub membrane_facet_diameters: Option<f64>,
     /// What holds σ3 on the specimen's side (`[cell] lateral`). Left out of the scene's
     /// encoding when it is the membrane, so that a scene's hash (its checkpoints) is the one it
     /// had before the key existed.
@@ -844,10 +853,7 @@ impl Scene {
             Some(l) => Some(LabResults::from_file(&resolve(&l.results_csv))?),
             None => None,
         };
-        let ae = match &f.ae {
-            Some(a) => Some(ae_settings(a, path)?),
-            None => None,
-        };
+        let ae = f.ae.as_ref().map(|a| ae_settings(a, path)).transpose()?;
         let sensors =
             match &f.sensors {
                 Some(sn) if ae.is_none() => return Err(SceneError::Invalid {
@@ -862,6 +868,7 @@ impl Scene {
             };
         let output = output_settings(&f.output, path)?;
         let (density, bulk_density) = densities(s, path)?;
+        let facet = facets(&f.cell, d, rmin * scale * (1.0 + s.radius_ratio), path)?;
         Ok(Scene {
             name: f.name.clone(),
             seed: f.seed,
@@ -899,7 +906,8 @@ impl Scene {
                 "cell.membrane_contact_modulus_gpa",
                 f.cell.membrane_contact_modulus_gpa,
             )? * 1e9,
-            membrane_facet: membrane_facet(f.cell.membrane_facet_mm, d, path)?,
+            membrane_facet: facet.0,
+            membrane_facet_diameters: facet.1,
             lateral: lateral(&f.cell.lateral, path)?,
             confining,
             platen_velocity: pos("test.platen_velocity_mm_s", t.platen_velocity_mm_s)? * 1e-3,
@@ -979,6 +987,16 @@ impl Scene {
             }
         }
         Ok(self)
+    }
+
+    /// Edge of the membrane's triangles [m]: `membrane_facet`, else `membrane_facet_diameters`
+    /// (default 1) mean sphere diameters R_min·(1 + ratio).
+    pub fn membrane_edge(&self) -> f64 {
+        match (self.membrane_facet, self.membrane_facet_diameters) {
+            (Some(e), _) => e,
+            (None, Some(k)) => k * self.rmin * (1.0 + self.ratio),
+            (None, None) => self.rmin * (1.0 + self.ratio),
+        }
     }
 
     /// The same scene at another resolution scale (R_min = scene R_min / its scale × `scale`).
@@ -1085,6 +1103,40 @@ fn membrane_facet(v: Option<f64>, d_mm: f64, path: &str) -> Result<Option<f64>, 
             "cell.membrane_facet_mm",
             v,
             "must be positive and at most the specimen's radius",
+        )),
+    }
+}
+
+/// `[cell] membrane_facet_mm` [m] and `membrane_facet_diameters`; `d_mm` the specimen's
+/// diameter, `mean_d_mm` the mean sphere diameter R_min·(1 + ratio) [mm].
+fn facets(
+    c: &CellSection,
+    d_mm: f64,
+    mean_d_mm: f64,
+    path: &str,
+) -> Result<(Option<f64>, Option<f64>), SceneError> {
+    let mm = membrane_facet(c.membrane_facet_mm, d_mm, path)?;
+    Ok((mm, facet_diameters(c, d_mm / 2.0 / mean_d_mm, path)?))
+}
+
+/// `[cell] membrane_facet_diameters`: positive, the facet at most the specimen's radius
+/// (`limit`: the radius in mean sphere diameters), and not with `membrane_facet_mm`.
+fn facet_diameters(c: &CellSection, limit: f64, path: &str) -> Result<Option<f64>, SceneError> {
+    let key = "cell.membrane_facet_diameters";
+    match c.membrane_facet_diameters {
+        None => Ok(None),
+        Some(k) if c.membrane_facet_mm.is_some() => Err(invalid(
+            path,
+            key,
+            k,
+            "give the facet in mm (cell.membrane_facet_mm) or in mean sphere diameters, not both",
+        )),
+        Some(k) if k > 0.0 && k <= limit => Ok(Some(k)),
+        Some(k) => Err(invalid(
+            path,
+            key,
+            k,
+            "must be positive and the facet at most the specimen's radius",
         )),
     }
 }

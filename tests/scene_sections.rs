@@ -137,6 +137,25 @@ fn bad_section_values_name_the_key_and_the_value() {
             "cell.membrane_contact_modulus_gpa",
             "0",
         ),
+        (
+            "membrane_thickness_mm = 0.5 ",
+            "membrane_facet_diameters = 0.0\nmembrane_thickness_mm = 0.5 ",
+            "cell.membrane_facet_diameters",
+            "0",
+        ),
+        // 10 mean diameters (R_min 1 mm, ratio 1.67: 26.7 mm) is past the radius (25 mm)
+        (
+            "membrane_thickness_mm = 0.5 ",
+            "membrane_facet_diameters = 10.0\nmembrane_thickness_mm = 0.5 ",
+            "cell.membrane_facet_diameters",
+            "10",
+        ),
+        (
+            "membrane_thickness_mm = 0.5 ",
+            "membrane_facet_diameters = 1.5\nmembrane_facet_mm = 4.0\nmembrane_thickness_mm = 0.5 ",
+            "cell.membrane_facet_mm",
+            "1.5",
+        ),
     ] {
         assert!(t.contains(from), "{from}");
         let e = parse(&t.replace(from, to)).unwrap_err();
@@ -316,4 +335,39 @@ fn the_main_scene_is_the_table2_scene_calibrated() {
     }
     // the two files name their lab and sensor files relative to the same folder
     assert_eq!(m, t);
+}
+
+/// `[cell] membrane_facet_diameters`: the membrane's edge in mean sphere diameters R_min·(1 +
+/// ratio), so that it follows `--resolution`; absent, one diameter and the scene's encoding (its
+/// hash) as before the key; `membrane_facet_mm` is an edge that stays put.
+#[test]
+fn the_membrane_facet_in_sphere_diameters_follows_the_resolution() {
+    let t = text();
+    let plain = parse(&t).unwrap();
+    let mean_d = plain.rmin * (1.0 + plain.ratio);
+    assert_eq!(plain.membrane_edge(), mean_d);
+    assert!(serde_json::to_value(&plain)
+        .unwrap()
+        .get("membrane_facet_diameters")
+        .is_none());
+    let k = parse(&t.replace(
+        "membrane_thickness_mm = 0.5 ",
+        "membrane_facet_diameters = 1.5\nmembrane_thickness_mm = 0.5 ",
+    ))
+    .unwrap();
+    // the same expression as the `balanced` preset's facet: the same edge to the bit
+    assert_eq!(k.membrane_edge(), 1.5 * k.rmin * (1.0 + k.ratio));
+    let coarse = k.clone().with_resolution(2.0).unwrap();
+    assert_eq!(coarse.rmin, 2.0 * k.rmin);
+    assert_eq!(
+        coarse.membrane_edge(),
+        1.5 * coarse.rmin * (1.0 + coarse.ratio)
+    );
+    let mm = parse(&t.replace(
+        "membrane_thickness_mm = 0.5 ",
+        "membrane_facet_mm = 4.0\nmembrane_thickness_mm = 0.5 ",
+    ))
+    .unwrap();
+    assert_eq!(mm.membrane_edge(), 4.0e-3);
+    assert_eq!(mm.with_resolution(2.0).unwrap().membrane_edge(), 4.0e-3);
 }

@@ -469,14 +469,13 @@ pub fn make_confinement(scene: &Scene, s3: Stress) -> Result<Confinement, RunErr
     if scene.lateral == crate::scene::Lateral::RigidWall {
         return Ok(Confinement::RigidWall);
     }
-    let mean_d = scene.rmin * (1.0 + scene.ratio);
     let spec = MembraneSpec {
         radius: scene.radius,
         modulus: scene.membrane_modulus,
         thickness: scene.membrane_thickness,
         pressure: s3.pa(),
         contact_modulus: scene.membrane_contact_modulus,
-        edge_length: scene.membrane_facet.unwrap_or(mean_d),
+        edge_length: scene.membrane_edge(),
         skin: 0.3 * scene.rmin,
         ..Default::default()
     };
