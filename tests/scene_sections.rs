@@ -294,8 +294,9 @@ fn a_bulk_density_sets_the_particle_density_from_the_pack() {
 
 /// The shipped main scene is the Table 2 scene calibrated: it differs from it only in the keys
 /// `demae calibrate` sets (moduli, stiffness ratios, particle friction, bond strengths, φ̄, the
-/// pinned pack) and in the density given as the core's bulk density; everything else (geometry,
-/// cell, servo, test, AE, sensors) is the same.
+/// pinned pack), in the density given as the core's bulk density and in three numerical settings
+/// (timestep safety, fast start, membrane facets); everything else (geometry, cell, servo, test,
+/// AE, sensors) is the same.
 #[test]
 fn the_main_scene_is_the_table2_scene_calibrated() {
     let main = Scene::from_file("specimens/argillaceous-sandstone.toml".as_ref()).unwrap();
@@ -320,6 +321,20 @@ fn the_main_scene_is_the_table2_scene_calibrated() {
     }
     // the calibrated scene applies σ3 at once, as it was calibrated (null: an infinite rate)
     m["servo"]["pressure_ramp_rate"] = t["servo"]["pressure_ramp_rate"].clone();
+    // it runs the faster numerical settings measured against the lab after the calibration
+    // (README, "Speed against accuracy"): the timestep safety, the fast start, the membrane's
+    // facets; the platens' speed after the fast start is the calibration's
+    assert_eq!(m["timestep_safety"], 0.95);
+    assert_eq!(m["fast_start"]["velocity"], 0.04);
+    assert_eq!(m["platen_velocity"], t["platen_velocity"]);
+    for k in ["timestep_safety", "fast_start", "membrane_facet_diameters"] {
+        match t.get(k) {
+            Some(v) => m[k] = v.clone(),
+            None => {
+                m.as_object_mut().unwrap().remove(k);
+            }
+        }
+    }
     // the AE model's elastic constants: the calibrated specimen's own E and ν
     for k in ["shear_wave_young", "shear_wave_poisson"] {
         m["ae"][k] = t["ae"][k].clone();
@@ -370,4 +385,8 @@ fn the_membrane_facet_in_sphere_diameters_follows_the_resolution() {
     .unwrap();
     assert_eq!(mm.membrane_edge(), 4.0e-3);
     assert_eq!(mm.with_resolution(2.0).unwrap().membrane_edge(), 4.0e-3);
+    // the main scene runs 1.5 diameters
+    let main = Scene::from_file("specimens/argillaceous-sandstone.toml".as_ref()).unwrap();
+    assert_eq!(main.membrane_facet_diameters, Some(1.5));
+    assert_eq!(main.membrane_facet, None);
 }

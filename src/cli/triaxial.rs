@@ -24,11 +24,12 @@ pub struct TriaxialArgs {
     #[arg(long)]
     pub resolution: Option<f64>,
     /// Numerical settings measured by `demae tradeoff` (README, "Speed against accuracy"):
-    /// `fast` = timestep safety 0.95 (the scene's 0.8), `paper` = the scene's own, `balanced` =
-    /// safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of the bonds
-    /// have broken, membrane facets of 1.5 sphere diameters (the recommended setting, within 3 %
-    /// of `fine`), `fine` = safety 0.5 and platens at 5 mm/s (the study's reference). The
-    /// resolution is not in a preset: the calibration holds at its own resolution only.
+    /// `fast` = timestep safety 0.95 (the shipped scene has it), `paper` = the scene's own,
+    /// `balanced` = safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 %
+    /// of the bonds have broken, membrane facets of 1.5 sphere diameters (the recommended setting
+    /// for studies of the model, within 1 % of `fine`), `fine` = safety 0.5 and platens at 5 mm/s
+    /// throughout (the study's reference). The resolution is not in a preset: the calibration
+    /// holds at its own resolution only.
     #[arg(long, value_parser = demae::scene::PRESETS)]
     pub preset: Option<String>,
     /// What holds σ3 on the specimen's side (overrides the scene's `[cell] lateral`): the
