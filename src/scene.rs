@@ -990,13 +990,11 @@ impl Scene {
     }
 
     /// Edge of the membrane's triangles [m]: `membrane_facet`, else `membrane_facet_diameters`
-    /// (default 1) mean sphere diameters R_min·(1 + ratio).
+    /// (default 1) mean sphere diameters R_min·(1 + ratio) (1 × R_min is R_min to the bit).
     pub fn membrane_edge(&self) -> f64 {
-        match (self.membrane_facet, self.membrane_facet_diameters) {
-            (Some(e), _) => e,
-            (None, Some(k)) => k * self.rmin * (1.0 + self.ratio),
-            (None, None) => self.rmin * (1.0 + self.ratio),
-        }
+        self.membrane_facet.unwrap_or_else(|| {
+            self.membrane_facet_diameters.unwrap_or(1.0) * self.rmin * (1.0 + self.ratio)
+        })
     }
 
     /// The same scene at another resolution scale (R_min = scene R_min / its scale × `scale`).
