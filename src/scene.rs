@@ -409,7 +409,7 @@ impl Default for ServoSettings {
             smoothing: 0.02,
             stress_tolerance: 0.01,
             membrane_tolerance: 0.02,
-            volume_tolerance: 1e-5,
+            volume_tolerance: SETTLED_VOLUME,
             volume_window_steps: 200,
             hold_steps: 200,
             max_consolidation_steps: 40_000,
@@ -504,8 +504,14 @@ impl std::str::FromStr for McapColor {
 /// The named numerical settings of [`Scene::with_preset`]: `fine` is the speed/accuracy study's
 /// reference (safety 0.5, platens at 5 mm/s throughout); `paper` the scene's own; `fast` safety 0.95;
 /// `balanced` safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of
-/// the bonds have broken, membrane facets of 1.5 mean sphere diameters.
+/// the bonds have broken, membrane facets of 1.5 mean sphere diameters; `balanced` and `fine`
+/// consolidate until the volume has settled to [`SETTLED_VOLUME`].
 pub const PRESETS: [&str; 4] = ["fast", "paper", "balanced", "fine"];
+
+/// The consolidation's volume tolerance (relative change per volume window) of the `balanced` and
+/// `fine` presets, at most: the servo's default, as the study measured them (a scene may settle
+/// more loosely: the shipped scene's 5·10⁻⁵, measured in the README).
+pub const SETTLED_VOLUME: f64 = 1e-5;
 
 /// A fast start of the loading: the platens at `velocity` [m/s] (each) while the specimen is
 /// elastic, then at the scene's platen velocity from the step at which the bonds broken since
@@ -973,11 +979,13 @@ impl Scene {
                     until_broken: 1e-3,
                 });
                 self.membrane_facet = Some(1.5 * self.rmin * (1.0 + self.ratio));
+                self.servo.volume_tolerance = self.servo.volume_tolerance.min(SETTLED_VOLUME);
             }
             "fine" => {
                 self.timestep_safety = 0.5;
                 self.platen_velocity = 5e-3;
                 self.fast_start = None;
+                self.servo.volume_tolerance = self.servo.volume_tolerance.min(SETTLED_VOLUME);
             }
             _ => {
                 return Err(format!(

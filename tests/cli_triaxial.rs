@@ -356,16 +356,22 @@ fn a_consolidation_that_went_wrong_is_an_error() {
 
 /// `--preset`: `fine` sets the timestep safety 0.5 and the platens at 5 mm/s, `balanced` 0.95,
 /// 12.5 mm/s after a fast start at 40 mm/s until 0.1 % of the bonds have broken, and membrane
-/// facets of 1.5 mean sphere diameters, `fast` the safety 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
+/// facets of 1.5 mean sphere diameters, these two a consolidation settled to a volume change of
+/// 1e-5 per window at most (the scene here allows 5e-5, as the shipped one), `fast` the safety
+/// 0.95, on top of the scene (the run's summary.json echoes the scene it ran); an unknown preset
 /// is refused by name.
 #[test]
 fn presets_set_the_timestep_and_platen_speed() {
     let d = tmp("preset");
     let scene = small_scene(&d);
-    for (preset, safety, speed) in [
-        ("fine", 0.5, 5e-3),
-        ("balanced", 0.95, 12.5e-3),
-        ("fast", 0.95, 20e-3),
+    let text = std::fs::read_to_string(&scene).unwrap();
+    let loose = text.replace("volume_tolerance = 1e-5 ", "volume_tolerance = 5e-5 ");
+    assert_ne!(loose, text);
+    std::fs::write(&scene, loose).unwrap();
+    for (preset, safety, speed, volume) in [
+        ("fine", 0.5, 5e-3, 1e-5),
+        ("balanced", 0.95, 12.5e-3, 1e-5),
+        ("fast", 0.95, 20e-3, 5e-5),
     ] {
         let out = d.join(preset);
         let o = demae()
@@ -391,6 +397,7 @@ fn presets_set_the_timestep_and_platen_speed() {
                 .unwrap();
         assert_eq!(s["scene"]["timestep_safety"], safety, "{preset}");
         assert_eq!(s["scene"]["platen_velocity"], speed, "{preset}");
+        assert_eq!(s["scene"]["servo"]["volume_tolerance"], volume, "{preset}");
         let sc = &s["scene"];
         if preset == "balanced" {
             assert_eq!(sc["fast_start"]["velocity"], 0.04);

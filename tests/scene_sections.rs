@@ -294,9 +294,9 @@ fn a_bulk_density_sets_the_particle_density_from_the_pack() {
 
 /// The shipped main scene is the Table 2 scene calibrated: it differs from it only in the keys
 /// `demae calibrate` sets (moduli, stiffness ratios, particle friction, bond strengths, φ̄, the
-/// pinned pack), in the density given as the core's bulk density and in three numerical settings
-/// (timestep safety, fast start, membrane facets); everything else (geometry, cell, servo, test,
-/// AE, sensors) is the same.
+/// pinned pack), in the density given as the core's bulk density and in four numerical settings
+/// (timestep safety, fast start, membrane facets, the consolidation's volume tolerance);
+/// everything else (geometry, cell, servo, test, AE, sensors) is the same.
 #[test]
 fn the_main_scene_is_the_table2_scene_calibrated() {
     let main = Scene::from_file("specimens/argillaceous-sandstone.toml".as_ref()).unwrap();
@@ -323,10 +323,14 @@ fn the_main_scene_is_the_table2_scene_calibrated() {
     m["servo"]["pressure_ramp_rate"] = t["servo"]["pressure_ramp_rate"].clone();
     // it runs the faster numerical settings measured against the lab after the calibration
     // (README, "Speed against accuracy"): the timestep safety, the fast start, the membrane's
-    // facets; the platens' speed after the fast start is the calibration's
+    // facets, the consolidation's volume tolerance; the platens' speed after the fast start is
+    // the calibration's
     assert_eq!(m["timestep_safety"], 0.95);
-    assert_eq!(m["fast_start"]["velocity"], 0.04);
+    assert_eq!(m["fast_start"]["velocity"], 0.08);
+    assert_eq!(m["fast_start"]["until_broken"], 0.004);
     assert_eq!(m["platen_velocity"], t["platen_velocity"]);
+    assert_eq!(m["servo"]["volume_tolerance"], 5e-5);
+    m["servo"]["volume_tolerance"] = t["servo"]["volume_tolerance"].clone();
     for k in ["timestep_safety", "fast_start", "membrane_facet_diameters"] {
         match t.get(k) {
             Some(v) => m[k] = v.clone(),

@@ -28,8 +28,9 @@ pub struct TriaxialArgs {
     /// `balanced` = safety 0.95, platens at 12.5 mm/s after a fast start at 40 mm/s until 0.1 %
     /// of the bonds have broken, membrane facets of 1.5 sphere diameters (the recommended setting
     /// for studies of the model, within 1 % of `fine`), `fine` = safety 0.5 and platens at 5 mm/s
-    /// throughout (the study's reference). The resolution is not in a preset: the calibration
-    /// holds at its own resolution only.
+    /// throughout (the study's reference); these two consolidate until the volume settles to
+    /// 1e-5 per window (the servo's default; the shipped scene stops at 5e-5). The resolution is
+    /// not in a preset: the calibration holds at its own resolution only.
     #[arg(long, value_parser = demae::scene::PRESETS)]
     pub preset: Option<String>,
     /// What holds σ3 on the specimen's side (overrides the scene's `[cell] lateral`): the
