@@ -206,6 +206,7 @@ pub fn summary_json(
             "located_by_magnitude": sr.by_magnitude,
             "detection_magnitude": sr.detection_mw,
             "detection_share": crate::run::sensors::DETECTION_SHARE,
+            "detection_min_events": crate::run::sensors::DETECTION_MIN_EVENTS,
             "error_above_detection_median_mm": sr.error_above_detection_m.map(|v| v.0 * 1e3),
             "error_above_detection_p90_mm": sr.error_above_detection_m.map(|v| v.1 * 1e3),
             "full_scale_db": sr.full_scale_db,

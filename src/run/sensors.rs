@@ -41,6 +41,10 @@ pub struct SensorResults {
 /// The share of the events above the detection magnitude that must be located.
 pub const DETECTION_SHARE: f64 = 0.95;
 
+/// The events at or above the detection magnitude there must be at least: with fewer, the share
+/// is that of a handful of the largest events (a run's largest event located alone gave 100 %).
+pub const DETECTION_MIN_EVENTS: usize = 20;
+
 /// The specimen's array file, checked against its geometry.
 pub fn load_array(scene: &Scene, path: &Path) -> Result<SensorArray, RunError> {
     let spec = Specimen::from_mm(scene.radius * 1e3, scene.height * 1e3)
@@ -176,7 +180,7 @@ pub fn apply(
         .map(|e| (e.mw, located.get(&e.id).copied().unwrap_or(false)))
         .collect();
     let top = synth.amplitude.full_scale_db();
-    let detection_mw = detection_magnitude(&pairs, DETECTION_SHARE);
+    let detection_mw = detection_magnitude(&pairs, DETECTION_SHARE, DETECTION_MIN_EVENTS);
     let mw: std::collections::HashMap<u64, f64> = cat.events.iter().map(|e| (e.id, e.mw)).collect();
     let errs: Vec<f64> = report
         .located

@@ -58,9 +58,10 @@ pub fn located_by_magnitude(events: &[(f64, bool)], width: f64) -> Vec<LocatedBi
 }
 
 /// The array's detection magnitude: the smallest magnitude M of an event such that, of all the
-/// events of magnitude ≥ M, at least `share` are located. None if even the largest event alone
-/// is not located (or there are none).
-pub fn detection_magnitude(events: &[(f64, bool)], share: f64) -> Option<f64> {
+/// events of magnitude ≥ M, at least `share` are located and there are at least `min_events`
+/// of them (a share of the few largest events, or of the largest alone, is not the array's).
+/// None if no such M (or no events).
+pub fn detection_magnitude(events: &[(f64, bool)], share: f64, min_events: usize) -> Option<f64> {
     let mut v: Vec<(f64, bool)> = events.iter().copied().filter(|e| e.0.is_finite()).collect();
     v.sort_by(|a, b| b.0.total_cmp(&a.0));
     let (mut n, mut located) = (0usize, 0usize);
@@ -68,7 +69,7 @@ pub fn detection_magnitude(events: &[(f64, bool)], share: f64) -> Option<f64> {
     for (m, loc) in v {
         n += 1;
         located += loc as usize;
-        if located as f64 >= share * n as f64 {
+        if n >= min_events && located as f64 >= share * n as f64 {
             best = Some(m);
         }
     }
@@ -119,14 +120,22 @@ mod tests {
     /// Ten events −7.0 … −6.1 by 0.1; the four smallest are not located. Of the events ≥ −6.6
     /// all six are located; ≥ −6.7: 6 of 7 = 86 %; so at 95 % the detection magnitude is −6.6, at
     /// 80 % it is −6.7 (6/7 ≥ 0.8; 6/8 < 0.8). Bins of 0.5: [−7, −6.5) holds 5 (1 located),
-    /// [−6.5, −6) holds 5 (all located).
+    /// [−6.5, −6) holds 5 (all located). With at least 7 events above it, 95 % is reached
+    /// nowhere (6 events ≥ −6.6 are too few, 6 of 7 ≥ −6.7 too few located) and 80 % at −6.7;
+    /// the largest event located alone is no detection magnitude once more than one is asked.
     #[test]
     fn detection_magnitude_and_bins_of_a_known_set() {
         let ev: Vec<(f64, bool)> = (0..10).map(|k| (-7.0 + 0.1 * k as f64, k >= 4)).collect();
-        let d = detection_magnitude(&ev, 0.95).unwrap();
+        let d = detection_magnitude(&ev, 0.95, 1).unwrap();
         assert!((d + 6.6).abs() < 1e-12, "{d}");
-        assert!((detection_magnitude(&ev, 0.8).unwrap() + 6.7).abs() < 1e-12);
-        assert_eq!(detection_magnitude(&[(-6.0, false)], 0.95), None);
+        assert!((detection_magnitude(&ev, 0.8, 1).unwrap() + 6.7).abs() < 1e-12);
+        assert_eq!(detection_magnitude(&ev, 0.95, 7), None);
+        assert!((detection_magnitude(&ev, 0.8, 7).unwrap() + 6.7).abs() < 1e-12);
+        assert_eq!(detection_magnitude(&ev, 0.8, 11), None);
+        assert_eq!(detection_magnitude(&[(-6.0, false)], 0.95, 1), None);
+        let largest_alone = [(-5.0, true), (-6.0, false), (-6.1, false)];
+        assert_eq!(detection_magnitude(&largest_alone, 0.95, 1), Some(-5.0));
+        assert_eq!(detection_magnitude(&largest_alone, 0.95, 2), None);
         let b = located_by_magnitude(&ev, 0.5);
         assert_eq!(b.len(), 2);
         assert_eq!((b[0].mw_from, b[0].events, b[0].located), (-7.0, 5, 1));
