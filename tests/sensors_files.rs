@@ -1,7 +1,7 @@
 //! Sensor files, picks files, output CSV and the `locate` command, through the public API.
 
 use demae::output::sensor_files::hits_csv;
-use demae::sensors::picks::{parse_picks, parse_points_mm};
+use demae::sensors::picks::{parse_origins_mm, parse_picks, parse_points_mm};
 use demae::sensors::{
     synthesize_hits, PhysicalAmplitude, SensorArray, SourceEvent, Specimen, SynthConfig,
     VelocityModel,
@@ -188,6 +188,37 @@ fn event_ids_must_be_non_negative_integers() {
     );
     let p = parse_points_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\n").unwrap();
     assert_eq!(p[0].0, Some(7));
+}
+
+/// Known origins come in a lab's format (`event_id`) or as a run's own events.csv (`id`, its
+/// positions the events' DEM origins), in mm; without either column, or with an id that is not
+/// a non-negative integer, the error names the column and the value.
+#[test]
+fn origins_read_a_lab_file_and_a_runs_events_csv() {
+    let lab = parse_origins_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\n").unwrap();
+    // mm to m as the reader converts: x · 1e-3
+    assert_eq!(lab, vec![(7, Vector3::new(3.0, -8.0, 61.0) * 1e-3)]);
+    // the head of a run's events.csv (other columns around the four it reads)
+    let events =
+        "id,start_time_s,x_mm,y_mm,z_mm,n_cracks\n0,5.4e-6,-22.5,9.25,53.5,1\n1,6.1e-6,1,2,3,2\n";
+    let o = parse_origins_mm(events).unwrap();
+    assert_eq!(o.len(), 2);
+    assert_eq!(o[0], (0, Vector3::new(-22.5, 9.25, 53.5) * 1e-3));
+    assert_eq!(o[1].0, 1);
+    let e = parse_origins_mm("x_mm,y_mm,z_mm\n1,2,3\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("`event_id` or `id`") && e.contains("x_mm,y_mm,z_mm"),
+        "{e}"
+    );
+    let e = parse_origins_mm("id,x_mm,y_mm,z_mm\nX1,2,3,4\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("row 2") && e.contains("`id`") && e.contains("`X1`"),
+        "{e}"
+    );
 }
 
 /// hits.csv reads back as the recorded picks it contains (unrecorded rows are skipped), with

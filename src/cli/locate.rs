@@ -9,7 +9,9 @@ use anyhow::{bail, Context};
 use demae::output::sensor_files::{plot_resolution_png, save_located_csv, save_resolution_csv};
 use demae::sensors::known::{grid_sources, resolution_map};
 use demae::sensors::locate::{LocateConfig, LocateStatus, Locator, ELLIPSOID_CONFIDENCE};
-use demae::sensors::picks::{group_by_event, parse_picks, parse_points_mm, LocatedEvent};
+use demae::sensors::picks::{
+    group_by_event, parse_origins_mm, parse_picks, parse_points_mm, LocatedEvent,
+};
 use demae::sensors::stats::{median, quantile};
 use demae::sensors::travel::vp_from_elastic;
 use demae::sensors::{SensorArray, Specimen};
@@ -56,7 +58,8 @@ pub struct LocateArgs {
     /// known-source check (0: exact arrivals).
     #[arg(long, default_value_t = 0.2)]
     pub pick_sigma_us: f64,
-    /// CSV of known origins (event_id,x_mm,y_mm,z_mm) to compare located events against.
+    /// CSV of known origins (event_id,x_mm,y_mm,z_mm; or a run's events.csv, its `id` column) to
+    /// compare located events against.
     #[arg(long)]
     pub origins: Option<PathBuf>,
     /// Known-source check: `grid` (a grid through the specimen) or a CSV of x_mm,y_mm,z_mm.
@@ -177,15 +180,8 @@ pub fn run(args: &LocateArgs) -> anyhow::Result<()> {
         Some(p) => {
             let t =
                 std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
-            let pts = parse_points_mm(&t).with_context(|| format!("in {}", p.display()))?;
-            let mut m = HashMap::new();
-            for (id, pos) in pts {
-                let Some(id) = id else {
-                    bail!("{}: origins need an `event_id` column", p.display());
-                };
-                m.insert(id, pos);
-            }
-            m
+            let pts = parse_origins_mm(&t).with_context(|| format!("in {}", p.display()))?;
+            pts.into_iter().collect()
         }
         None => HashMap::new(),
     };

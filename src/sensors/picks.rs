@@ -225,7 +225,12 @@ fn parse_f64(
 }
 
 /// An `event_id` field: a non-negative integer, else an error naming the row, field and value.
-fn parse_event_id(what: &'static str, row: usize, value: &str) -> Result<u64, CsvError> {
+fn parse_event_id(
+    what: &'static str,
+    row: usize,
+    field: &'static str,
+    value: &str,
+) -> Result<u64, CsvError> {
     let why = if value.is_empty() {
         "empty"
     } else if value.bytes().all(|b| b.is_ascii_digit()) {
@@ -239,7 +244,7 @@ fn parse_event_id(what: &'static str, row: usize, value: &str) -> Result<u64, Cs
     Err(CsvError::BadField {
         what,
         row,
-        field: "event_id",
+        field,
         value: value.to_string(),
         why: why.into(),
     })
@@ -274,7 +279,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
                 }
             }
         }
-        let event = parse_event_id(W, row, &f[ce])?;
+        let event = parse_event_id(W, row, "event_id", &f[ce])?;
         let sensor = &f[cs];
         if array.index_of(sensor).is_none() {
             let ids: Vec<&str> = array.sensors.iter().map(|s| s.id.as_str()).collect();
@@ -336,9 +341,40 @@ pub fn parse_points_mm(text: &str) -> Result<Vec<NamedPoint>, CsvError> {
         let y = parse_f64(W, *row, "y_mm", &f[cy])?;
         let z = parse_f64(W, *row, "z_mm", &f[cz])?;
         let id = match ci {
-            Some(c) => Some(parse_event_id(W, *row, &f[c])?),
+            Some(c) => Some(parse_event_id(W, *row, "event_id", &f[c])?),
             None => None,
         };
+        out.push((id, Vector3::new(x, y, z) * 1e-3));
+    }
+    Ok(out)
+}
+
+/// Parse a CSV of known (DEM) origins in mm: `x_mm,y_mm,z_mm` and the event's id, in an
+/// `event_id` column (a lab's format) or, without one, an `id` column (demae's `events.csv`, whose
+/// positions are the events' DEM origins, reads as it is). Returns (id, position \[m\]).
+pub fn parse_origins_mm(text: &str) -> Result<Vec<(u64, Vector3<f64>)>, CsvError> {
+    const W: &str = "origins file";
+    let t = read_table(text, W)?;
+    let (ci, name) = match (t.opt_col("event_id"), t.opt_col("id")) {
+        (Some(c), _) => (c, "event_id"),
+        (None, Some(c)) => (c, "id"),
+        (None, None) => {
+            return Err(CsvError::MissingColumn {
+                what: W,
+                column: "event_id` or `id",
+                header: t.header.join(","),
+            })
+        }
+    };
+    let cx = t.col(W, "x_mm")?;
+    let cy = t.col(W, "y_mm")?;
+    let cz = t.col(W, "z_mm")?;
+    let mut out = Vec::new();
+    for (row, f) in &t.rows {
+        let id = parse_event_id(W, *row, name, &f[ci])?;
+        let x = parse_f64(W, *row, "x_mm", &f[cx])?;
+        let y = parse_f64(W, *row, "y_mm", &f[cy])?;
+        let z = parse_f64(W, *row, "z_mm", &f[cz])?;
         out.push((id, Vector3::new(x, y, z) * 1e-3));
     }
     Ok(out)
