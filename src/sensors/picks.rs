@@ -327,7 +327,7 @@ pub fn parse_picks(text: &str, array: &SensorArray) -> Result<Vec<Hit>, CsvError
 pub type NamedPoint = (Option<u64>, Vector3<f64>);
 
 /// Parse a CSV of points in mm (`x_mm,y_mm,z_mm`, optional `event_id`) into (id, position \[m\]).
-/// Used for known-source positions and for known (DEM) origins of lab-format picks.
+/// Used for known-source positions (known origins: [`parse_origins_mm`]).
 pub fn parse_points_mm(text: &str) -> Result<Vec<NamedPoint>, CsvError> {
     const W: &str = "points file";
     let t = read_table(text, W)?;
