@@ -191,8 +191,8 @@ fn event_ids_must_be_non_negative_integers() {
 }
 
 /// Known origins come in a lab's format (`event_id`) or as a run's own events.csv (`id`, its
-/// positions the events' DEM origins), in mm; without either column, or with an id that is not
-/// a non-negative integer, the error names the column and the value.
+/// positions the events' DEM origins), in mm; without either column, with an id given twice or
+/// one that is not a non-negative integer, the error names the column, the rows and the value.
 #[test]
 fn origins_read_a_lab_file_and_a_runs_events_csv() {
     let lab = parse_origins_mm("event_id,x_mm,y_mm,z_mm\n7,3,-8,61\n").unwrap();
@@ -210,6 +210,13 @@ fn origins_read_a_lab_file_and_a_runs_events_csv() {
         .to_string();
     assert!(
         e.contains("`event_id` or `id`") && e.contains("x_mm,y_mm,z_mm"),
+        "{e}"
+    );
+    let e = parse_origins_mm("event_id,x_mm,y_mm,z_mm\n7,1,2,3\n8,1,2,3\n7,4,5,6\n")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("row 4") && e.contains("`7`") && e.contains("row 2"),
         "{e}"
     );
     let e = parse_origins_mm("id,x_mm,y_mm,z_mm\nX1,2,3,4\n")

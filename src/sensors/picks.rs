@@ -224,7 +224,8 @@ fn parse_f64(
     }
 }
 
-/// An `event_id` field: a non-negative integer, else an error naming the row, field and value.
+/// An event id field (`field`): a non-negative integer, else an error naming the row, field and
+/// value.
 fn parse_event_id(
     what: &'static str,
     row: usize,
@@ -331,31 +332,18 @@ pub type NamedPoint = (Option<u64>, Vector3<f64>);
 pub fn parse_points_mm(text: &str) -> Result<Vec<NamedPoint>, CsvError> {
     const W: &str = "points file";
     let t = read_table(text, W)?;
-    let cx = t.col(W, "x_mm")?;
-    let cy = t.col(W, "y_mm")?;
-    let cz = t.col(W, "z_mm")?;
-    let ci = t.opt_col("event_id");
-    let mut out = Vec::new();
-    for (row, f) in &t.rows {
-        let x = parse_f64(W, *row, "x_mm", &f[cx])?;
-        let y = parse_f64(W, *row, "y_mm", &f[cy])?;
-        let z = parse_f64(W, *row, "z_mm", &f[cz])?;
-        let id = match ci {
-            Some(c) => Some(parse_event_id(W, *row, "event_id", &f[c])?),
-            None => None,
-        };
-        out.push((id, Vector3::new(x, y, z) * 1e-3));
-    }
-    Ok(out)
+    let id = t.opt_col("event_id").map(|c| (c, "event_id"));
+    points_mm(&t, W, id)
 }
 
 /// Parse a CSV of known (DEM) origins in mm: `x_mm,y_mm,z_mm` and the event's id, in an
 /// `event_id` column (a lab's format) or, without one, an `id` column (demae's `events.csv`, whose
-/// positions are the events' DEM origins, reads as it is). Returns (id, position \[m\]).
+/// positions are the events' DEM origins, reads as it is). Returns (id, position \[m\]); an id
+/// given twice is refused (which origin would it be?).
 pub fn parse_origins_mm(text: &str) -> Result<Vec<(u64, Vector3<f64>)>, CsvError> {
     const W: &str = "origins file";
     let t = read_table(text, W)?;
-    let (ci, name) = match (t.opt_col("event_id"), t.opt_col("id")) {
+    let id = match (t.opt_col("event_id"), t.opt_col("id")) {
         (Some(c), _) => (c, "event_id"),
         (None, Some(c)) => (c, "id"),
         (None, None) => {
@@ -366,16 +354,45 @@ pub fn parse_origins_mm(text: &str) -> Result<Vec<(u64, Vector3<f64>)>, CsvError
             })
         }
     };
-    let cx = t.col(W, "x_mm")?;
-    let cy = t.col(W, "y_mm")?;
-    let cz = t.col(W, "z_mm")?;
-    let mut out = Vec::new();
+    let pts = points_mm(&t, W, Some(id))?;
+    let mut first_row: HashMap<u64, usize> = HashMap::new();
+    let mut out = Vec::with_capacity(pts.len());
+    for ((row, f), (k, x)) in t.rows.iter().zip(pts) {
+        let k = k.expect("an id column was given");
+        if let Some(r) = first_row.insert(k, *row) {
+            return Err(CsvError::BadField {
+                what: W,
+                row: *row,
+                field: id.1,
+                value: f[id.0].to_string(),
+                why: format!("the same id as row {r}"),
+            });
+        }
+        out.push((k, x));
+    }
+    Ok(out)
+}
+
+/// The points of a table read by [`read_table`]: `x_mm,y_mm,z_mm` in mm and, when `id` names a
+/// column (its index and name), each row's event id.
+fn points_mm(
+    t: &Table,
+    what: &'static str,
+    id: Option<(usize, &'static str)>,
+) -> Result<Vec<NamedPoint>, CsvError> {
+    let cx = t.col(what, "x_mm")?;
+    let cy = t.col(what, "y_mm")?;
+    let cz = t.col(what, "z_mm")?;
+    let mut out = Vec::with_capacity(t.rows.len());
     for (row, f) in &t.rows {
-        let id = parse_event_id(W, *row, name, &f[ci])?;
-        let x = parse_f64(W, *row, "x_mm", &f[cx])?;
-        let y = parse_f64(W, *row, "y_mm", &f[cy])?;
-        let z = parse_f64(W, *row, "z_mm", &f[cz])?;
-        out.push((id, Vector3::new(x, y, z) * 1e-3));
+        let x = parse_f64(what, *row, "x_mm", &f[cx])?;
+        let y = parse_f64(what, *row, "y_mm", &f[cy])?;
+        let z = parse_f64(what, *row, "z_mm", &f[cz])?;
+        let k = match id {
+            Some((c, name)) => Some(parse_event_id(what, *row, name, &f[c])?),
+            None => None,
+        };
+        out.push((k, Vector3::new(x, y, z) * 1e-3));
     }
     Ok(out)
 }
