@@ -205,23 +205,18 @@ fn origins_read_a_lab_file_and_a_runs_events_csv() {
     assert_eq!(o.len(), 2);
     assert_eq!(o[0], (0, Vector3::new(-22.5, 9.25, 53.5) * 1e-3));
     assert_eq!(o[1].0, 1);
-    let e = parse_origins_mm("x_mm,y_mm,z_mm\n1,2,3\n")
-        .unwrap_err()
-        .to_string();
+    let err = |text: &str| parse_origins_mm(text).unwrap_err().to_string();
+    let e = err("x_mm,y_mm,z_mm\n1,2,3\n");
     assert!(
         e.contains("`event_id` or `id`") && e.contains("x_mm,y_mm,z_mm"),
         "{e}"
     );
-    let e = parse_origins_mm("event_id,x_mm,y_mm,z_mm\n7,1,2,3\n8,1,2,3\n7,4,5,6\n")
-        .unwrap_err()
-        .to_string();
+    let e = err("event_id,x_mm,y_mm,z_mm\n7,1,2,3\n8,1,2,3\n7,4,5,6\n");
     assert!(
         e.contains("row 4") && e.contains("`7`") && e.contains("row 2"),
         "{e}"
     );
-    let e = parse_origins_mm("id,x_mm,y_mm,z_mm\nX1,2,3,4\n")
-        .unwrap_err()
-        .to_string();
+    let e = err("id,x_mm,y_mm,z_mm\nX1,2,3,4\n");
     assert!(
         e.contains("row 2") && e.contains("`id`") && e.contains("`X1`"),
         "{e}"
